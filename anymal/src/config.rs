@@ -78,7 +78,7 @@ pub struct EnvConfig {
 impl Default for EnvConfig {
     fn default() -> Self {
         Self {
-            num_envs: 256,
+            num_envs: 512,
             physics_dt: 0.0025,
             decimation: 4,
             episode_s: 10.0,
@@ -328,8 +328,10 @@ impl Default for Config {
             threads: std::thread::available_parallelism().map_or(1, |n| n.get()),
             ..TrainConfig::default()
         };
-        train.policy.actor_hidden = vec![256, 128];
-        train.policy.critic_hidden = vec![256, 128];
+        // legged_gym's flat-ground ANYmal C networks: small enough that the PPO update does
+        // not dominate a CPU training run.
+        train.policy.actor_hidden = vec![128, 64, 32];
+        train.policy.critic_hidden = vec![128, 64, 32];
         train.policy.init_std = 0.5;
         train.ppo.entropy_coef = 0.005;
         Self {
