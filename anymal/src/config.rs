@@ -78,7 +78,7 @@ pub struct EnvConfig {
 impl Default for EnvConfig {
     fn default() -> Self {
         Self {
-            num_envs: 512,
+            num_envs: 1024,
             physics_dt: 0.0025,
             decimation: 4,
             episode_s: 10.0,
@@ -208,6 +208,10 @@ pub struct RewardConfig {
     pub air_time_target: f64,
     /// One-off cost when an episode terminates (falls).
     pub termination: f64,
+    /// Clip each step's reward (all terms but the termination cost) at zero from below, as
+    /// legged_gym's `only_positive_rewards` does: a robot then never gains by ending its
+    /// episode early to escape the regularizing costs.
+    pub only_positive: bool,
 }
 
 impl Default for RewardConfig {
@@ -224,7 +228,7 @@ impl Default for RewardConfig {
             vertical_velocity: 2.0,
             roll_pitch_rate: 0.05,
             torque: 2e-5,
-            power: 1e-3,
+            power: 2e-4,
             joint_acceleration: 2.5e-7,
             joint_speed: 1e-4,
             body_impulse: 0.01,
@@ -235,14 +239,18 @@ impl Default for RewardConfig {
             self_collision: 1.0,
             action_difference: 0.01,
             air_time: 1.0,
-            air_time_target: 0.3,
+            air_time_target: 0.2,
             termination: 2.0,
+            only_positive: true,
         }
     }
 }
 
 /// The curriculum on the regularizing costs (Hwangbo et al. 2019): the factor `k` starts at
-/// `initial` and becomes `k^rate` after every iteration, approaching 1.
+/// `initial` and becomes `k^rate` after every iteration, approaching 1. The paper starts near
+/// 0.3; on CPU budgets we start at 0.03 (0.996 per iteration: 0.5 after about 550 iterations,
+/// 0.9 after about 900), because with 0.3 the costs of stepping outweighed the tracking reward
+/// and the policy learned to stand still (docs/results.md).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct CurriculumConfig {
@@ -255,8 +263,8 @@ pub struct CurriculumConfig {
 impl Default for CurriculumConfig {
     fn default() -> Self {
         Self {
-            initial: 0.3,
-            rate: 0.997,
+            initial: 0.03,
+            rate: 0.996,
         }
     }
 }
@@ -334,6 +342,10 @@ impl Default for Config {
         train.policy.critic_hidden = vec![128, 64, 32];
         train.policy.init_std = 0.5;
         train.ppo.entropy_coef = 0.005;
+        // Two minibatches of 12,288 samples (1024 robots x 24 steps): with four of 6,144 the
+        // gradient noise drove the KL-adaptive learning rate to its floor and the robots never
+        // learned to walk in 15 M samples (docs/results.md).
+        train.ppo.minibatches = 2;
         Self {
             task: TaskKind::Locomotion,
             env: EnvConfig::default(),
@@ -345,6 +357,29 @@ impl Default for Config {
             actuator: ActuatorConfig::default(),
             train,
             eval: EvalConfig::default(),
+        }
+    }
+}
+
+/// Overrides `base` with `user`, recursively for tables present in both (see
+/// [`Config::from_toml`]).
+fn merge_tables(base: &mut toml::Table, user: toml::Table) {
+    const TAGS: [&str; 2] = ["kind", "model"];
+    for (key, value) in user {
+        match (base.get_mut(&key), value) {
+            (Some(toml::Value::Table(b)), toml::Value::Table(u)) => {
+                let retagged = TAGS
+                    .iter()
+                    .any(|t| u.get(*t).is_some_and(|tag| b.get(*t) != Some(tag)));
+                if retagged {
+                    *b = u;
+                } else {
+                    merge_tables(b, u);
+                }
+            }
+            (_, value) => {
+                base.insert(key, value);
+            }
         }
     }
 }
@@ -382,11 +417,26 @@ pub enum ConfigError {
 
 impl Config {
     /// Parses a TOML text; `name` is used in messages.
+    ///
+    /// The file overrides the embedded defaults field by field: a table the file gives only in
+    /// part (say `[train.ppo]` with `gamma`) keeps the defaults of the fields it leaves out,
+    /// including the fields of its parent (`[train.policy]` stays this program's default, not
+    /// the `rl` crate's). A tagged table whose tag (`kind`, `model`) differs from the default's
+    /// is taken whole, since its fields belong to another variant.
     pub fn from_toml(text: &str, name: &str) -> Result<Self, ConfigError> {
-        let c: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+        let parse = |e: &dyn std::fmt::Display| ConfigError::Parse {
             path: name.to_string(),
             detail: e.to_string().trim().replace('\n', " "),
-        })?;
+        };
+        // Parsed once as a whole file for the errors (they carry the line and the field).
+        toml::from_str::<Config>(text).map_err(|e| parse(&e))?;
+        let user: toml::Table = toml::from_str(text).map_err(|e| parse(&e))?;
+        let mut merged: toml::Table =
+            toml::from_str(&Config::default().to_toml()).expect("the defaults are valid TOML");
+        merge_tables(&mut merged, user);
+        let c: Config = toml::Value::Table(merged)
+            .try_into()
+            .map_err(|e| parse(&e))?;
         c.validate(name)?;
         Ok(c)
     }
@@ -508,6 +558,33 @@ mod tests {
     }
 
     #[test]
+    fn a_partial_nested_table_keeps_this_programs_defaults_around_it() {
+        let c = Config::from_toml("[train.ppo]\ngamma = 0.995\n", "t.toml").unwrap();
+        let d = Config::default();
+        assert_eq!(c.train.ppo.gamma, 0.995);
+        assert_eq!(c.train.ppo.lambda, d.train.ppo.lambda);
+        assert_eq!(c.train.ppo.entropy_coef, d.train.ppo.entropy_coef);
+        assert_eq!(c.train.policy, d.train.policy, "[train.policy] untouched");
+        assert_eq!(c.train.max_iterations, d.train.max_iterations);
+        assert_eq!(c.train.threads, d.train.threads);
+        let c = Config::from_toml("[train.policy]\ninit_std = 0.8\n", "t.toml").unwrap();
+        assert_eq!(c.train.policy.init_std, 0.8);
+        assert_eq!(c.train.policy.actor_hidden, d.train.policy.actor_hidden);
+        assert_eq!(c.train.ppo, d.train.ppo);
+    }
+
+    #[test]
+    fn a_retagged_table_is_taken_whole() {
+        let c = Config::from_toml(
+            "[train.ppo.schedule]\nkind = \"fixed\"\n[terrain]\nkind = \"rough\"\n",
+            "t.toml",
+        )
+        .unwrap();
+        assert_eq!(c.train.ppo.schedule, rl::ppo::LrSchedule::Fixed);
+        assert_ne!(c.terrain, TerrainConfig::default());
+    }
+
+    #[test]
     fn unknown_fields_and_bad_values_are_named() {
         let e = Config::from_toml("[env]\nnum_env = 8\n", "t.toml")
             .unwrap_err()
@@ -530,7 +607,7 @@ mod tests {
     #[test]
     fn curriculum_rises_towards_one() {
         let c = CurriculumConfig::default();
-        assert!((c.factor(0) - 0.3).abs() < 1e-12);
+        assert!((c.factor(0) - c.initial).abs() < 1e-12);
         assert!(c.factor(100) > c.factor(10));
         assert!(c.factor(5000) > 0.99 && c.factor(5000) <= 1.0);
     }

@@ -143,6 +143,15 @@ pub fn regularization(ctx: &TaskCtx, r: &RobotState, terms: &mut [f64]) -> f64 {
     sum
 }
 
+/// A step's reward before the termination cost, clipped at zero if `only_positive`.
+pub fn clip_step_reward(only_positive: bool, step: f64) -> f64 {
+    if only_positive {
+        step.max(0.0)
+    } else {
+        step
+    }
+}
+
 impl Task for Locomotion {
     fn kind(&self) -> TaskKind {
         TaskKind::Locomotion
@@ -249,7 +258,8 @@ impl Task for Locomotion {
         } else {
             0.0
         };
-        terms[..7].iter().sum::<f64>() + reg + terms[17] + terms[18]
+        let step = terms[..7].iter().sum::<f64>() + reg + terms[17];
+        clip_step_reward(w.only_positive, step) + terms[18]
     }
 
     fn terminated(&self, ctx: &TaskCtx, r: &RobotState) -> bool {

@@ -10,7 +10,11 @@ fn shipped_configs_are_valid() {
         let path = entry.unwrap().path();
         if path.extension().is_some_and(|e| e == "toml") {
             let c = Config::from_file(&path).unwrap_or_else(|e| panic!("{e}"));
-            assert!(c != Config::default(), "{} changes something", path.display());
+            assert!(
+                c != Config::default(),
+                "{} changes something",
+                path.display()
+            );
             n += 1;
         }
     }

@@ -223,7 +223,10 @@ fn a_non_finite_state_resets_that_robot_only() {
 
 #[test]
 fn per_term_sums_add_up_to_the_reward() {
-    let mut e = env(4, true);
+    let mut c = Config::default();
+    c.env.num_envs = 4;
+    c.rewards.only_positive = false;
+    let mut e = AnymalEnv::new(c, Arc::new(Locomotion), true).unwrap();
     let mut b = Bufs::new(4);
     e.reset(6, &mut b.obs);
     let _ = e.take_term_sums();
@@ -241,6 +244,40 @@ fn per_term_sums_add_up_to_the_reward() {
         (s - total).abs() < 1e-3 * (1.0 + total.abs()),
         "{s} vs {total}"
     );
+}
+
+#[test]
+fn only_positive_rewards_clip_each_step_but_keep_the_termination_cost() {
+    let mut e = env(4, true);
+    assert!(e.ctx().config.rewards.only_positive, "default");
+    let term = e.ctx().config.rewards.termination;
+    let mut b = Bufs::new(4);
+    e.reset(7, &mut b.obs);
+    // Large actions: costly steps, and robots that fall.
+    let a: Vec<f32> = (0..48)
+        .map(|k| if k % 2 == 0 { 3.0 } else { -3.0 })
+        .collect();
+    let (mut falls, mut clipped) = (0, 0);
+    for _ in 0..150 {
+        b.step(&mut e, &a);
+        for i in 0..4 {
+            let r = b.rewards[i] as f64;
+            if b.term[i] {
+                falls += 1;
+                assert!(
+                    r >= -term - 1e-6,
+                    "a fall costs at most the termination cost: {r}"
+                );
+            } else {
+                assert!(r >= 0.0, "a step's reward is clipped at zero: {r}");
+                if r == 0.0 {
+                    clipped += 1;
+                }
+            }
+        }
+    }
+    assert!(falls > 0, "the violent actions make robots fall");
+    assert!(clipped > 0, "some steps' costs exceed their rewards");
 }
 
 #[test]
