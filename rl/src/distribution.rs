@@ -1,12 +1,13 @@
 //! Action distributions behind a small batched trait, so that PPO does not depend on the
-//! distribution's family (a categorical distribution for discrete choices can be added beside
-//! the Gaussian).
+//! distribution's family: a diagonal [`Gaussian`] for continuous actions and a [`Categorical`]
+//! for discrete choices (the behaviour selector of the recovery controller).
 //!
 //! A distribution turns the actor network's per-sample outputs (`input_dim` values) and its own
 //! state-independent parameters into a distribution over actions (`action_dim` values each).
 //! All methods work on sample-major batches.
 
 use crate::error::{Result, RlError};
+use rand::RngExt;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
 use serde::{Deserialize, Serialize};
@@ -204,20 +205,214 @@ impl ActionDistribution for Gaussian {
     }
 }
 
+/// A categorical distribution over `categories` choices whose logits are the network's
+/// outputs (state dependent; no learned parameters of its own). An action is the index of the
+/// chosen category stored as one `f32` (`0.0, 1.0, ...`); indices that are not integral are
+/// rounded and out-of-range ones clamped, so that any stored action has a log-probability.
+///
+/// With logits `z` and `p = softmax(z)`: `log p(a) = z_a - logsumexp(z)`,
+/// `H = logsumexp(z) - sum_j p_j z_j`, `d log p(a) / d z_j = [j = a] - p_j`,
+/// `dH / dz_j = -p_j (log p_j + H)` and `KL(p0 || p1) = sum_j p0_j (log p0_j - log p1_j)`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Categorical {
+    /// Number of choices.
+    pub categories: usize,
+    #[serde(skip)]
+    no_params: Vec<f32>,
+}
+
+impl Categorical {
+    /// A distribution over `categories` (at least 2) choices.
+    pub fn new(categories: usize) -> Result<Self> {
+        if categories < 2 {
+            return Err(RlError::config(
+                "categories",
+                format!("a categorical distribution needs at least 2 choices, got {categories}"),
+            ));
+        }
+        Ok(Categorical {
+            categories,
+            no_params: Vec::new(),
+        })
+    }
+
+    /// The index an action value stands for.
+    #[inline]
+    pub fn index(&self, action: f32) -> usize {
+        if action.is_finite() {
+            (action.round().max(0.0) as usize).min(self.categories - 1)
+        } else {
+            0
+        }
+    }
+
+    /// `logsumexp(z)` computed stably (max subtracted).
+    #[inline]
+    fn logsumexp(z: &[f32]) -> f64 {
+        let m = z.iter().fold(f32::NEG_INFINITY, |a, &b| a.max(b)) as f64;
+        let s: f64 = z.iter().map(|&x| (x as f64 - m).exp()).sum();
+        m + s.ln()
+    }
+
+    /// Writes the probabilities of one sample's logits into `p` and returns the entropy.
+    #[inline]
+    fn probs(z: &[f32], p: &mut [f64]) -> f64 {
+        let lse = Self::logsumexp(z);
+        let mut h = lse;
+        for (pj, &zj) in p.iter_mut().zip(z) {
+            *pj = (zj as f64 - lse).exp();
+            h -= *pj * zj as f64;
+        }
+        h
+    }
+}
+
+/// Most categories a [`Categorical`] evaluates without a heap buffer.
+const MAX_STACK_CATEGORIES: usize = 16;
+
+impl ActionDistribution for Categorical {
+    fn name(&self) -> &'static str {
+        "categorical"
+    }
+    fn input_dim(&self) -> usize {
+        self.categories
+    }
+    fn action_dim(&self) -> usize {
+        1
+    }
+    fn params(&self) -> &[f32] {
+        &self.no_params
+    }
+    fn params_mut(&mut self) -> &mut [f32] {
+        &mut self.no_params
+    }
+    fn sample(&self, net_out: &[f32], rng: &mut ChaCha8Rng, actions: &mut [f32], logp: &mut [f32]) {
+        let k = self.categories;
+        for (z, a) in net_out.chunks_exact(k).zip(actions.iter_mut()) {
+            let lse = Self::logsumexp(z);
+            let u: f64 = rng.random::<f64>();
+            // Inverse CDF; the last category takes the rounding remainder.
+            let mut acc = 0.0;
+            let mut choice = k - 1;
+            for (j, &zj) in z.iter().enumerate() {
+                acc += (zj as f64 - lse).exp();
+                if u < acc {
+                    choice = j;
+                    break;
+                }
+            }
+            *a = choice as f32;
+        }
+        self.log_prob(net_out, actions, logp);
+    }
+    fn mode(&self, net_out: &[f32], actions: &mut [f32]) {
+        let k = self.categories;
+        for (z, a) in net_out.chunks_exact(k).zip(actions.iter_mut()) {
+            let mut best = 0;
+            for j in 1..k {
+                if z[j] > z[best] {
+                    best = j;
+                }
+            }
+            *a = best as f32;
+        }
+    }
+    fn log_prob(&self, net_out: &[f32], actions: &[f32], logp: &mut [f32]) -> f64 {
+        let k = self.categories;
+        let n = logp.len();
+        if n == 0 {
+            return 0.0;
+        }
+        let mut h_sum = 0.0;
+        for i in 0..n {
+            let z = &net_out[i * k..(i + 1) * k];
+            let lse = Self::logsumexp(z);
+            let mut h = lse;
+            for &zj in z {
+                h -= (zj as f64 - lse).exp() * zj as f64;
+            }
+            h_sum += h;
+            logp[i] = (z[self.index(actions[i])] as f64 - lse) as f32;
+        }
+        h_sum / n as f64
+    }
+    fn backward(
+        &self,
+        net_out: &[f32],
+        actions: &[f32],
+        dlogp: &[f32],
+        dentropy: f32,
+        grad_net_out: &mut [f32],
+        _grad_params: &mut [f64],
+    ) {
+        let k = self.categories;
+        let mut stack = [0.0f64; MAX_STACK_CATEGORIES];
+        let mut heap = Vec::new();
+        let p: &mut [f64] = if k <= MAX_STACK_CATEGORIES {
+            &mut stack[..k]
+        } else {
+            heap.resize(k, 0.0);
+            &mut heap
+        };
+        for i in 0..dlogp.len() {
+            let z = &net_out[i * k..(i + 1) * k];
+            let h = Self::probs(z, p);
+            let a = self.index(actions[i]);
+            let (dl, de) = (dlogp[i] as f64, dentropy as f64);
+            for j in 0..k {
+                let pj = p[j];
+                let ind = if j == a { 1.0 } else { 0.0 };
+                let dh = if pj > 0.0 { -pj * (pj.ln() + h) } else { 0.0 };
+                grad_net_out[i * k + j] = (dl * (ind - pj) + de * dh) as f32;
+            }
+        }
+    }
+    fn kl(&self, old_net_out: &[f32], _old_params: &[f32], net_out: &[f32]) -> f64 {
+        let k = self.categories;
+        let n = net_out.len() / k;
+        if n == 0 {
+            return 0.0;
+        }
+        let mut total = 0.0;
+        for i in 0..n {
+            let z0 = &old_net_out[i * k..(i + 1) * k];
+            let z1 = &net_out[i * k..(i + 1) * k];
+            let (l0, l1) = (Self::logsumexp(z0), Self::logsumexp(z1));
+            for j in 0..k {
+                let lp0 = z0[j] as f64 - l0;
+                let lp1 = z1[j] as f64 - l1;
+                total += lp0.exp() * (lp0 - lp1);
+            }
+        }
+        total / n as f64
+    }
+    /// A categorical distribution has no state-independent spread: NaN (left out of the logs).
+    fn spread(&self) -> f64 {
+        f64::NAN
+    }
+    fn to_json(&self) -> String {
+        serde_json::json!({ "name": "categorical", "categories": self.categories, "params": 0 })
+            .to_string()
+    }
+}
+
 /// Rebuilds a distribution from [`ActionDistribution::to_json`] and its parameters.
 pub fn distribution_from_json(json: &str, params: &[f32]) -> Result<Box<dyn ActionDistribution>> {
     #[derive(Deserialize)]
     struct Head {
         name: String,
+        #[serde(default)]
         dim: usize,
         #[serde(default)]
         min_std: f32,
+        #[serde(default)]
+        categories: usize,
     }
     let head: Head = serde_json::from_str(json)
         .map_err(|e| RlError::config("distribution", format!("invalid JSON `{json}`: {e}")))?;
     match head.name.as_str() {
         "gaussian" => {
-            if params.len() != head.dim {
+            if params.len() != head.dim || head.dim == 0 {
                 return Err(RlError::config(
                     "distribution.params",
                     format!(
@@ -232,11 +427,45 @@ pub fn distribution_from_json(json: &str, params: &[f32]) -> Result<Box<dyn Acti
                 min_std: head.min_std,
             }))
         }
+        "categorical" => {
+            if !params.is_empty() {
+                return Err(RlError::config(
+                    "distribution.params",
+                    format!(
+                        "a categorical distribution has no parameters, found {}",
+                        params.len()
+                    ),
+                ));
+            }
+            Categorical::new(head.categories)
+                .map(|c| Box::new(c) as Box<dyn ActionDistribution>)
+                .map_err(|e| RlError::config("distribution.categories", e.to_string()))
+        }
         other => Err(RlError::config(
             "distribution.name",
-            format!("unknown distribution `{other}` (known: gaussian)"),
+            format!("unknown distribution `{other}` (known: gaussian, categorical)"),
         )),
     }
+}
+
+/// The number of learned parameters a distribution's JSON description announces (the
+/// Gaussian's `dim` log-std values; the `params` field of distributions that give it).
+pub fn param_count_from_json(json: &str) -> Result<usize> {
+    #[derive(Deserialize)]
+    struct Count {
+        #[serde(default)]
+        dim: Option<usize>,
+        #[serde(default)]
+        params: Option<usize>,
+    }
+    let c: Count = serde_json::from_str(json)
+        .map_err(|e| RlError::config("distribution", format!("invalid JSON `{json}`: {e}")))?;
+    c.params.or(c.dim).ok_or_else(|| {
+        RlError::config(
+            "distribution",
+            format!("`{json}` gives neither `params` nor `dim`"),
+        )
+    })
 }
 
 #[cfg(test)]
@@ -374,5 +603,149 @@ mod tests {
         assert!(distribution_from_json("{\"name\":\"beta\",\"dim\":1}", &[0.0]).is_err());
         assert!(distribution_from_json(&g.to_json(), &[0.0]).is_err());
         assert!(Gaussian::new(0, 1.0, 0.1).is_err());
+    }
+
+    fn softmax(z: &[f64]) -> Vec<f64> {
+        let s: f64 = z.iter().map(|x| x.exp()).sum();
+        z.iter().map(|x| x.exp() / s).collect()
+    }
+
+    /// Log-probabilities and entropy against `softmax` computed directly, including a
+    /// non-integral and an out-of-range stored action.
+    #[test]
+    fn categorical_log_prob_and_entropy_closed_form() {
+        let c = Categorical::new(3).unwrap();
+        let z = [0.5f32, -1.0, 2.0, 10.0, 10.0, -3.0];
+        let a = [2.0f32, 0.9, 1.0, 7.0];
+        // Two samples of logits, the second used twice more via a longer batch below.
+        let mut lp = [0.0f32; 2];
+        let h = c.log_prob(&z, &a[..2], &mut lp);
+        let p0 = softmax(&[0.5, -1.0, 2.0]);
+        let p1 = softmax(&[10.0, 10.0, -3.0]);
+        assert!((lp[0] as f64 - p0[2].ln()).abs() < 1e-6, "{}", lp[0]);
+        // 0.9 rounds to category 1.
+        assert!((lp[1] as f64 - p1[1].ln()).abs() < 1e-6, "{}", lp[1]);
+        let ent = |p: &[f64]| -p.iter().map(|x| x * x.ln()).sum::<f64>();
+        assert!((h - 0.5 * (ent(&p0) + ent(&p1))).abs() < 1e-6, "{h}");
+        // Uniform logits: entropy ln k, log-probability -ln k; out of range clamps to k - 1.
+        let u = [0.3f32; 3];
+        let mut lp = [0.0f32];
+        let h = c.log_prob(&u, &[7.0], &mut lp);
+        assert!((h - 3f64.ln()).abs() < 1e-6 && (lp[0] as f64 + 3f64.ln()).abs() < 1e-6);
+        assert_eq!(c.index(-2.0), 0);
+        assert_eq!(c.index(f32::NAN), 0);
+        assert_eq!(c.index(1.4), 1);
+        // Huge logits stay finite.
+        let big = [1000.0f32, 0.0, -1000.0];
+        let h = c.log_prob(&big, &[0.0], &mut lp);
+        assert!(h.is_finite() && h >= 0.0 && lp[0].abs() < 1e-6);
+    }
+
+    /// Gradients of the logp and entropy loss with respect to the logits against finite
+    /// differences.
+    #[test]
+    fn categorical_backward_matches_finite_differences() {
+        let c = Categorical::new(4).unwrap();
+        let z = [
+            0.5f32, -1.0, 0.1, 0.7, 2.0, 0.0, -0.5, 1.0, -0.3, -0.3, 0.4, 0.2,
+        ];
+        let a = [3.0f32, 0.0, 2.0];
+        let dlogp = [0.7f32, -1.3, 0.4];
+        let dent = 0.25f32;
+        let mut gz = [0.0f32; 12];
+        let mut gp: [f64; 0] = [];
+        c.backward(&z, &a, &dlogp, dent, &mut gz, &mut gp);
+        let loss = |z: &[f32]| -> f64 {
+            let mut lp = [0.0f32; 3];
+            let h = c.log_prob(z, &a, &mut lp);
+            lp.iter()
+                .zip(&dlogp)
+                .map(|(l, d)| (*l * *d) as f64)
+                .sum::<f64>()
+                + dent as f64 * h * 3.0
+        };
+        let eps = 1e-3f32;
+        for i in 0..12 {
+            let (mut p, mut m) = (z, z);
+            p[i] += eps;
+            m[i] -= eps;
+            let fd = (loss(&p) - loss(&m)) / (2.0 * eps as f64);
+            assert!(
+                (fd - gz[i] as f64).abs() < 2e-3 * (1.0 + fd.abs()),
+                "z[{i}] {fd} {}",
+                gz[i]
+            );
+        }
+        // The logp gradient of one sample sums to zero over the logits (softmax invariance).
+        let s: f32 = gz[..4].iter().sum();
+        assert!(s.abs() < 1e-5, "{s}");
+    }
+
+    /// KL against the closed form (and zero for identical logits); sampled frequencies match
+    /// the probabilities and the reported log-probabilities; the mode is the largest logit.
+    #[test]
+    fn categorical_kl_sampling_and_mode() {
+        let c = Categorical::new(3).unwrap();
+        let z0 = [0.0f32, 1.0, -1.0, 0.3, 0.3, 0.3];
+        let z1 = [0.5f32, 0.2, -0.4, 1.0, -1.0, 0.0];
+        let kl = c.kl(&z0, &[], &z1);
+        let mut expect = 0.0;
+        for i in 0..2 {
+            let p: Vec<f64> = softmax(
+                &z0[3 * i..3 * i + 3]
+                    .iter()
+                    .map(|&x| x as f64)
+                    .collect::<Vec<_>>(),
+            );
+            let q: Vec<f64> = softmax(
+                &z1[3 * i..3 * i + 3]
+                    .iter()
+                    .map(|&x| x as f64)
+                    .collect::<Vec<_>>(),
+            );
+            expect += p.iter().zip(&q).map(|(a, b)| a * (a / b).ln()).sum::<f64>() / 2.0;
+        }
+        assert!((kl - expect).abs() < 1e-7, "{kl} vs {expect}");
+        assert!(c.kl(&z1, &[], &z1).abs() < 1e-9);
+
+        let n = 30000;
+        let logits = [0.2f32, 1.5, -0.7];
+        let z: Vec<f32> = (0..n).flat_map(|_| logits).collect();
+        let mut rng = ChaCha8Rng::seed_from_u64(3);
+        let mut a = vec![0.0f32; n];
+        let mut lp = vec![0.0f32; n];
+        c.sample(&z, &mut rng, &mut a, &mut lp);
+        let p = softmax(&[0.2, 1.5, -0.7]);
+        for k in 0..3 {
+            let f = a.iter().filter(|&&x| x == k as f32).count() as f64 / n as f64;
+            assert!((f - p[k]).abs() < 0.01, "category {k}: {f} vs {}", p[k]);
+        }
+        for (x, l) in a.iter().zip(&lp) {
+            assert!((*l as f64 - p[*x as usize].ln()).abs() < 1e-5);
+        }
+        let mut m = [0.0f32; 2];
+        c.mode(&z1, &mut m);
+        assert_eq!(m, [0.0, 0.0]);
+        c.mode(&[0.0, 0.0, 3.0, -1.0, 2.0, 1.0], &mut m);
+        assert_eq!(m, [2.0, 1.0]);
+    }
+
+    #[test]
+    fn categorical_json_round_trip_and_errors() {
+        let c = Categorical::new(3).unwrap();
+        assert!(c.params().is_empty());
+        assert_eq!((c.input_dim(), c.action_dim()), (3, 1));
+        let back = distribution_from_json(&c.to_json(), &[]).unwrap();
+        assert_eq!(back.name(), "categorical");
+        assert_eq!(back.input_dim(), 3);
+        assert_eq!(param_count_from_json(&c.to_json()).unwrap(), 0);
+        let g = Gaussian::new(5, 1.0, 0.1).unwrap();
+        assert_eq!(param_count_from_json(&g.to_json()).unwrap(), 5);
+        assert!(distribution_from_json(&c.to_json(), &[0.0]).is_err());
+        let e = distribution_from_json("{\"name\":\"categorical\",\"categories\":1}", &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("categories"), "{e}");
+        assert!(Categorical::new(0).is_err());
     }
 }

@@ -6,15 +6,18 @@
 //! - `actor.layers.{l}.weight` (F32, `[out, in]`) and `actor.layers.{l}.bias` (F32, `[out]`)
 //!   for `l = 0..L`, the actor MLP (hidden activation after every layer but the last, the
 //!   output activation after the last);
-//! - `dist.params` (F32): the distribution's learned parameters (the Gaussian's log-std);
+//! - `dist.params` (F32): the distribution's learned parameters (the Gaussian's log-std; empty
+//!   for the categorical distribution);
 //! - `obs_norm.mean`, `obs_norm.var` (F64, `[obs_dim]`): the observation statistics;
 //! - metadata `format` = `rl-policy-1`, `actor_config` (JSON [`MlpConfig`]), `distribution`
-//!   (JSON, e.g. `{"name":"gaussian","dim":12,"min_std":0.05}`), `obs_norm` (JSON
+//!   (JSON, e.g. `{"name":"gaussian","dim":12,"min_std":0.05}` or
+//!   `{"name":"categorical","categories":3,"params":0}`), `obs_norm` (JSON
 //!   `{"enabled":true,"eps":1e-8,"clip":5.0,"count":N}`) and `crc32`.
 //!
 //! The deterministic action for an observation `o` is
 //! `actor(clip((o - mean) / sqrt(var + eps), -clip, clip))` when normalization is enabled
-//! (`actor(o)` otherwise); for the Gaussian that is the mean action. Checkpoints contain the
+//! (`actor(o)` otherwise); for the Gaussian that is the mean action, for the categorical
+//! distribution the index of the largest logit. Checkpoints contain the
 //! same tensors and entries, so [`Policy::load`] reads both.
 
 use crate::distribution::{distribution_from_json, ActionDistribution};
@@ -82,15 +85,8 @@ pub(crate) fn read_policy(
     let actor = Mlp::<f32>::from_tensor_file(file, "actor.", &cfg)
         .map_err(|e| RlError::metadata(file.path(), "actor_config", e.to_string()))?;
     let dist_json = file.meta("distribution")?;
-    let np: usize = {
-        #[derive(Deserialize)]
-        struct Dim {
-            dim: usize,
-        }
-        serde_json::from_str::<Dim>(dist_json)
-            .map_err(|e| RlError::metadata(file.path(), "distribution", e.to_string()))?
-            .dim
-    };
+    let np = crate::distribution::param_count_from_json(dist_json)
+        .map_err(|e| RlError::metadata(file.path(), "distribution", e.to_string()))?;
     let params = file.values::<f32>("dist.params", &[np])?;
     let dist = distribution_from_json(dist_json, &params)
         .map_err(|e| RlError::metadata(file.path(), "distribution", e.to_string()))?;

@@ -11,7 +11,7 @@
 //! [`clipped_surrogate`] and [`clipped_value_loss`] and backpropagated through the networks.
 
 use crate::adam::{clip_global_norm, Adam, AdamConfig};
-use crate::distribution::{ActionDistribution, Gaussian};
+use crate::distribution::{ActionDistribution, Categorical, Gaussian};
 use crate::error::{Result, RlError};
 use crate::mlp::{Activation, Init, Mlp, MlpConfig, MlpWorkspace};
 use crate::storage::Rollout;
@@ -142,7 +142,25 @@ impl PpoConfig {
     }
 }
 
-/// Actor and critic network shapes and the Gaussian's initial and minimum std.
+/// Which action distribution the actor parameterizes.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "snake_case", tag = "kind", deny_unknown_fields)]
+pub enum DistributionConfig {
+    /// A diagonal Gaussian over the environment's `action_dim` continuous actions (the actor
+    /// outputs the mean; `init_std` and `min_std` apply).
+    #[default]
+    Gaussian,
+    /// A categorical distribution over `categories` choices: the actor outputs one logit per
+    /// choice and the environment takes one action value, the index of the choice (its
+    /// `action_dim` must be 1).
+    Categorical {
+        /// Number of choices.
+        categories: usize,
+    },
+}
+
+/// Actor and critic network shapes and the action distribution (for the Gaussian, its initial
+/// and minimum std).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PolicyConfig {
@@ -158,6 +176,8 @@ pub struct PolicyConfig {
     pub min_std: f32,
     /// Orthogonal-init gain of the actor's output layer (small: near-zero initial mean).
     pub actor_output_gain: f64,
+    /// The action distribution (default: Gaussian).
+    pub distribution: DistributionConfig,
 }
 
 impl Default for PolicyConfig {
@@ -169,6 +189,7 @@ impl Default for PolicyConfig {
             init_std: 1.0,
             min_std: 0.05,
             actor_output_gain: 0.01,
+            distribution: DistributionConfig::Gaussian,
         }
     }
 }
@@ -185,8 +206,9 @@ pub struct ActorCritic {
 }
 
 impl ActorCritic {
-    /// A Gaussian actor-critic for the given widths, initialized from `rng` (orthogonal weights,
-    /// hidden gain from the activation).
+    /// An actor-critic for the given widths and distribution, initialized from `rng`
+    /// (orthogonal weights, hidden gain from the activation). `action_dim` is the
+    /// environment's action width (1 for a categorical distribution).
     pub fn new(
         obs_dim: usize,
         action_dim: usize,
@@ -194,8 +216,31 @@ impl ActorCritic {
         rng: &mut ChaCha8Rng,
     ) -> Result<Self> {
         let gain = config.activation.init_gain();
+        let dist: Box<dyn ActionDistribution> = match config.distribution {
+            DistributionConfig::Gaussian => {
+                Box::new(Gaussian::new(action_dim, config.init_std, config.min_std)?)
+            }
+            DistributionConfig::Categorical { categories } => {
+                if action_dim != 1 {
+                    return Err(RlError::config(
+                        "policy.distribution",
+                        format!(
+                            "a categorical policy takes environments with one action value (the choice), this one has {action_dim}"
+                        ),
+                    ));
+                }
+                Box::new(Categorical::new(categories).map_err(|e| {
+                    RlError::config("policy.distribution.categories", e.to_string())
+                })?)
+            }
+        };
         let actor = Mlp::new(
-            &MlpConfig::new(obs_dim, &config.actor_hidden, action_dim, config.activation),
+            &MlpConfig::new(
+                obs_dim,
+                &config.actor_hidden,
+                dist.input_dim(),
+                config.activation,
+            ),
             Init::Orthogonal {
                 hidden_gain: gain,
                 output_gain: config.actor_output_gain,
@@ -210,7 +255,6 @@ impl ActorCritic {
             },
             rng,
         )?;
-        let dist = Box::new(Gaussian::new(action_dim, config.init_std, config.min_std)?);
         Ok(ActorCritic {
             actor,
             critic,

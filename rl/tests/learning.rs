@@ -89,6 +89,7 @@ fn pendulum_config(seed: u64) -> TrainConfig {
             init_std: 1.0,
             min_std: 0.05,
             actor_output_gain: 0.01,
+            distribution: rl::ppo::DistributionConfig::Gaussian,
         },
         ppo: PpoConfig {
             epochs: 10,
@@ -177,6 +178,7 @@ fn cartpole_config(seed: u64) -> TrainConfig {
             init_std: 1.0,
             min_std: 0.05,
             actor_output_gain: 0.01,
+            distribution: rl::ppo::DistributionConfig::Gaussian,
         },
         ppo: PpoConfig {
             epochs: 10,
