@@ -217,8 +217,6 @@ impl ActionDistribution for Gaussian {
 pub struct Categorical {
     /// Number of choices.
     pub categories: usize,
-    #[serde(skip)]
-    no_params: Vec<f32>,
 }
 
 impl Categorical {
@@ -230,10 +228,7 @@ impl Categorical {
                 format!("a categorical distribution needs at least 2 choices, got {categories}"),
             ));
         }
-        Ok(Categorical {
-            categories,
-            no_params: Vec::new(),
-        })
+        Ok(Categorical { categories })
     }
 
     /// The index an action value stands for.
@@ -254,21 +249,15 @@ impl Categorical {
         m + s.ln()
     }
 
-    /// Writes the probabilities of one sample's logits into `p` and returns the entropy.
+    /// The entropy `H = lse - sum_j p_j z_j` of one sample's logits `z` with `lse = logsumexp(z)`.
     #[inline]
-    fn probs(z: &[f32], p: &mut [f64]) -> f64 {
-        let lse = Self::logsumexp(z);
-        let mut h = lse;
-        for (pj, &zj) in p.iter_mut().zip(z) {
-            *pj = (zj as f64 - lse).exp();
-            h -= *pj * zj as f64;
-        }
-        h
+    fn entropy(z: &[f32], lse: f64) -> f64 {
+        z.iter().fold(lse, |h, &zj| {
+            let zj = zj as f64;
+            h - (zj - lse).exp() * zj
+        })
     }
 }
-
-/// Most categories a [`Categorical`] evaluates without a heap buffer.
-const MAX_STACK_CATEGORIES: usize = 16;
 
 impl ActionDistribution for Categorical {
     fn name(&self) -> &'static str {
@@ -280,11 +269,12 @@ impl ActionDistribution for Categorical {
     fn action_dim(&self) -> usize {
         1
     }
+    /// No learned parameters of its own.
     fn params(&self) -> &[f32] {
-        &self.no_params
+        &[]
     }
     fn params_mut(&mut self) -> &mut [f32] {
-        &mut self.no_params
+        &mut []
     }
     fn sample(&self, net_out: &[f32], rng: &mut ChaCha8Rng, actions: &mut [f32], logp: &mut [f32]) {
         let k = self.categories;
@@ -327,11 +317,7 @@ impl ActionDistribution for Categorical {
         for i in 0..n {
             let z = &net_out[i * k..(i + 1) * k];
             let lse = Self::logsumexp(z);
-            let mut h = lse;
-            for &zj in z {
-                h -= (zj as f64 - lse).exp() * zj as f64;
-            }
-            h_sum += h;
+            h_sum += Self::entropy(z, lse);
             logp[i] = (z[self.index(actions[i])] as f64 - lse) as f32;
         }
         h_sum / n as f64
@@ -346,23 +332,17 @@ impl ActionDistribution for Categorical {
         _grad_params: &mut [f64],
     ) {
         let k = self.categories;
-        let mut stack = [0.0f64; MAX_STACK_CATEGORIES];
-        let mut heap = Vec::new();
-        let p: &mut [f64] = if k <= MAX_STACK_CATEGORIES {
-            &mut stack[..k]
-        } else {
-            heap.resize(k, 0.0);
-            &mut heap
-        };
         for i in 0..dlogp.len() {
             let z = &net_out[i * k..(i + 1) * k];
-            let h = Self::probs(z, p);
+            let lse = Self::logsumexp(z);
+            let h = Self::entropy(z, lse);
             let a = self.index(actions[i]);
             let (dl, de) = (dlogp[i] as f64, dentropy as f64);
-            for j in 0..k {
-                let pj = p[j];
+            for (j, &zj) in z.iter().enumerate() {
+                let log_p = zj as f64 - lse;
+                let pj = log_p.exp();
                 let ind = if j == a { 1.0 } else { 0.0 };
-                let dh = if pj > 0.0 { -pj * (pj.ln() + h) } else { 0.0 };
+                let dh = -pj * (log_p + h);
                 grad_net_out[i * k + j] = (dl * (ind - pj) + de * dh) as f32;
             }
         }
