@@ -301,6 +301,170 @@ impl Default for EvalConfig {
     }
 }
 
+/// When a recovery task's goal counts as reached: the state (upright within `max_tilt`, every
+/// joint within `max_joint_error` of the goal configuration, all four feet on the ground, the
+/// base at least `min_height` above it) held for `hold_s` seconds.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SuccessConfig {
+    /// Largest angle between the base's z axis and the vertical (rad).
+    pub max_tilt: f64,
+    /// Largest angle distance `d_φ` of any joint to its goal angle (rad).
+    pub max_joint_error: f64,
+    /// Smallest base height above the terrain (m; 0 for none).
+    pub min_height: f64,
+    /// How long the state must hold (s).
+    pub hold_s: f64,
+    /// The goal's deadline: evaluations report the fraction of episodes that succeed within it
+    /// (s, from the start of the episode).
+    pub deadline_s: f64,
+}
+
+impl Default for SuccessConfig {
+    fn default() -> Self {
+        Self {
+            max_tilt: 0.35,
+            max_joint_error: 0.5,
+            min_height: 0.0,
+            hold_s: 0.2,
+            deadline_s: 3.0,
+        }
+    }
+}
+
+/// Coefficients of a recovery task's costs (per second; the seed's Table 2 formulas, see
+/// [`crate::recovery`]). The regularizing ones (torque to action difference) follow the
+/// curriculum.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecoveryCosts {
+    /// Height cost `c_h` (1 while the base is under `low_height`).
+    pub height: f64,
+    /// Height under which `c_h` is 1 (m).
+    pub low_height: f64,
+    /// Joint-position cost `c_jp = Σ d_φ(φ, φ̂)` to the goal configuration.
+    pub joint_position: f64,
+    /// Orientation cost `c_o = ‖(0, 0, −1) − e_g‖`.
+    pub orientation: f64,
+    /// Torque cost `‖τ‖²`.
+    pub torque: f64,
+    /// Joint-speed cost `Σ max(|φ̇| − φ̇_lim, 0)²`.
+    pub joint_speed: f64,
+    /// The joint speed limit `φ̇_lim` (rad/s).
+    pub joint_speed_limit: f64,
+    /// Body-impulse cost: mean impulse of the contacts other than the feet (N s).
+    pub body_impulse: f64,
+    /// Body-slippage cost: mean squared slip speed of all contacts ((m/s)²).
+    pub body_slippage: f64,
+    /// Self-collision cost: number of colliding body pairs.
+    pub self_collision: f64,
+    /// Action-difference cost `‖a_t − a_{t−1}‖²`.
+    pub action_difference: f64,
+}
+
+impl Default for RecoveryCosts {
+    fn default() -> Self {
+        Self {
+            height: 0.0,
+            low_height: 0.35,
+            joint_position: 0.25,
+            orientation: 2.0,
+            torque: 2e-5,
+            joint_speed: 0.02,
+            joint_speed_limit: 12.0,
+            body_impulse: 0.5,
+            body_slippage: 0.5,
+            self_collision: 0.5,
+            action_difference: 0.02,
+        }
+    }
+}
+
+/// How the base is oriented when a self-righting fall is dropped.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum FallOrientation {
+    /// Uniformly random (training and evaluation).
+    #[default]
+    Random,
+    /// On its back (roll π, with ±0.2 rad of noise on roll and pitch).
+    Back,
+    /// On a side (roll ±π/2, with ±0.2 rad of noise).
+    Side,
+}
+
+/// The self-righting task: random falls to the sitting configuration.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SelfRightingConfig {
+    /// Base orientation of the drop.
+    pub orientation: FallOrientation,
+    /// Extra drop height above the lowest point touching the ground (m), uniform in the range.
+    pub drop_height: [f64; 2],
+    /// Hip flexion (HFE) angles of the drop, uniform in `±hfe_range` (rad).
+    pub hfe_range: f64,
+    /// Knee (KFE) angles of the drop, uniform in `±kfe_range` (rad).
+    pub kfe_range: f64,
+    /// Longest settling of a drop (s); it ends earlier once the robot is at rest.
+    pub settle_s: f64,
+    /// Success state (the sitting configuration).
+    pub success: SuccessConfig,
+    /// Costs.
+    pub costs: RecoveryCosts,
+}
+
+impl Default for SelfRightingConfig {
+    fn default() -> Self {
+        Self {
+            orientation: FallOrientation::Random,
+            drop_height: [0.0, 0.2],
+            hfe_range: 1.6,
+            kfe_range: 2.7,
+            settle_s: 1.0,
+            success: SuccessConfig::default(),
+            costs: RecoveryCosts::default(),
+        }
+    }
+}
+
+/// The standing-up task: perturbed sitting starts to the nominal stance.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct StandUpConfig {
+    /// Joint angles of the start: sitting plus uniform noise in `±joint_noise` (rad).
+    pub joint_noise: f64,
+    /// Roll and pitch of the start, uniform in `±tilt` (rad).
+    pub tilt: f64,
+    /// Base velocity of the start, uniform in `±velocity` per component (m/s, rad/s).
+    pub velocity: f64,
+    /// Success state (the nominal stance).
+    pub success: SuccessConfig,
+    /// Costs.
+    pub costs: RecoveryCosts,
+}
+
+impl Default for StandUpConfig {
+    fn default() -> Self {
+        Self {
+            joint_noise: 0.15,
+            tilt: 0.15,
+            velocity: 0.1,
+            success: SuccessConfig {
+                max_tilt: 0.25,
+                max_joint_error: 0.35,
+                min_height: 0.42,
+                hold_s: 0.2,
+                deadline_s: 2.0,
+            },
+            costs: RecoveryCosts {
+                height: 3.0,
+                joint_position: 0.5,
+                ..RecoveryCosts::default()
+            },
+        }
+    }
+}
+
 /// Everything that defines an `anymal` run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
@@ -325,6 +489,10 @@ pub struct Config {
     pub train: TrainConfig,
     /// Evaluation.
     pub eval: EvalConfig,
+    /// The self-righting task (used when `task = "self-righting"`).
+    pub self_righting: SelfRightingConfig,
+    /// The standing-up task (used when `task = "stand-up"`).
+    pub stand_up: StandUpConfig,
 }
 
 impl Default for Config {
@@ -357,7 +525,42 @@ impl Default for Config {
             actuator: ActuatorConfig::default(),
             train,
             eval: EvalConfig::default(),
+            self_righting: SelfRightingConfig::default(),
+            stand_up: StandUpConfig::default(),
         }
+    }
+}
+
+impl Config {
+    /// The embedded defaults of `task`: the locomotion defaults ([`Config::default`]) with
+    /// what the recovery tasks change (episode length, self-collision on, action scale,
+    /// curriculum, discount, iterations, evaluation).
+    pub fn for_task(task: TaskKind) -> Self {
+        let mut c = Config {
+            task,
+            ..Config::default()
+        };
+        match task {
+            TaskKind::Locomotion | TaskKind::BehaviorSelector => {}
+            TaskKind::SelfRighting | TaskKind::StandUp => {
+                let self_righting = task == TaskKind::SelfRighting;
+                c.env.episode_s = if self_righting { 4.0 } else { 3.0 };
+                c.env.self_collision = true;
+                c.env.action_scale = if self_righting { 1.0 } else { 0.5 };
+                c.curriculum = CurriculumConfig {
+                    initial: 0.3,
+                    rate: 0.997,
+                };
+                c.train.ppo.gamma = 0.995;
+                // Rolling over needs exploration: keep the action noise from collapsing.
+                c.train.ppo.entropy_coef = 0.01;
+                c.train.max_iterations = if self_righting { 500 } else { 250 };
+                c.eval.episode_s = c.env.episode_s;
+                c.eval.every = 25;
+                c.eval.episodes = 64;
+            }
+        }
+        c
     }
 }
 
@@ -424,15 +627,36 @@ impl Config {
     /// the `rl` crate's). A tagged table whose tag (`kind`, `model`) differs from the default's
     /// is taken whole, since its fields belong to another variant.
     pub fn from_toml(text: &str, name: &str) -> Result<Self, ConfigError> {
+        Self::from_toml_for(text, name, None)
+    }
+
+    /// The same, with the defaults of the file's `task` (or of `task` when given, which then
+    /// also overrides the file's): `task = "stand-up"` starts from [`Config::for_task`].
+    pub fn from_toml_for(
+        text: &str,
+        name: &str,
+        task: Option<TaskKind>,
+    ) -> Result<Self, ConfigError> {
         let parse = |e: &dyn std::fmt::Display| ConfigError::Parse {
             path: name.to_string(),
             detail: e.to_string().trim().replace('\n', " "),
         };
         // Parsed once as a whole file for the errors (they carry the line and the field).
         toml::from_str::<Config>(text).map_err(|e| parse(&e))?;
-        let user: toml::Table = toml::from_str(text).map_err(|e| parse(&e))?;
-        let mut merged: toml::Table =
-            toml::from_str(&Config::default().to_toml()).expect("the defaults are valid TOML");
+        let mut user: toml::Table = toml::from_str(text).map_err(|e| parse(&e))?;
+        let kind = match task {
+            Some(t) => {
+                user.insert("task".into(), toml::Value::String(t.name().into()));
+                t
+            }
+            None => user
+                .get("task")
+                .and_then(|t| t.as_str())
+                .and_then(TaskKind::parse)
+                .unwrap_or_default(),
+        };
+        let mut merged: toml::Table = toml::from_str(&Config::for_task(kind).to_toml())
+            .expect("the defaults are valid TOML");
         merge_tables(&mut merged, user);
         let c: Config = toml::Value::Table(merged)
             .try_into()
@@ -519,6 +743,62 @@ impl Config {
                     "expected initial and rate in (0, 1], got {} and {}",
                     c.initial, c.rate
                 ),
+            ));
+        }
+        let sr = &self.self_righting;
+        let su = &self.stand_up;
+        let r = sr.drop_height;
+        if !(r[0].is_finite() && r[1].is_finite() && 0.0 <= r[0] && r[0] <= r[1]) {
+            return Err(bad(
+                "self_righting.drop_height",
+                format!("expected [min, max] with 0 <= min <= max, got {r:?}"),
+            ));
+        }
+        let mut non_negative: Vec<(String, f64)> = [
+            ("self_righting.hfe_range", sr.hfe_range),
+            ("self_righting.kfe_range", sr.kfe_range),
+            ("stand_up.joint_noise", su.joint_noise),
+            ("stand_up.tilt", su.tilt),
+            ("stand_up.velocity", su.velocity),
+        ]
+        .into_iter()
+        .map(|(f, x)| (f.to_string(), x))
+        .collect();
+        for (prefix, ok, costs) in [
+            ("self_righting", &sr.success, &sr.costs),
+            ("stand_up", &su.success, &su.costs),
+        ] {
+            let fields = [
+                ("success.max_tilt", ok.max_tilt),
+                ("success.max_joint_error", ok.max_joint_error),
+                ("success.min_height", ok.min_height),
+                ("success.hold_s", ok.hold_s),
+                ("success.deadline_s", ok.deadline_s),
+                ("costs.height", costs.height),
+                ("costs.low_height", costs.low_height),
+                ("costs.joint_position", costs.joint_position),
+                ("costs.orientation", costs.orientation),
+                ("costs.torque", costs.torque),
+                ("costs.joint_speed", costs.joint_speed),
+                ("costs.joint_speed_limit", costs.joint_speed_limit),
+                ("costs.body_impulse", costs.body_impulse),
+                ("costs.body_slippage", costs.body_slippage),
+                ("costs.self_collision", costs.self_collision),
+                ("costs.action_difference", costs.action_difference),
+            ];
+            for (f, x) in fields {
+                non_negative.push((format!("{prefix}.{f}"), x));
+            }
+        }
+        for (f, x) in non_negative {
+            if !(x.is_finite() && x >= 0.0) {
+                return Err(bad(&f, format!("expected a number >= 0, got {x}")));
+            }
+        }
+        if !(sr.settle_s.is_finite() && sr.settle_s > 0.0) {
+            return Err(bad(
+                "self_righting.settle_s",
+                format!("expected a positive duration, got {}", sr.settle_s),
             ));
         }
         if self.train.steps_per_env == 0 {

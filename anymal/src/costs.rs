@@ -121,6 +121,55 @@ pub fn action_difference(action: &[f64], action_prev: &[f64]) -> f64 {
         .sum()
 }
 
+/// The angle distance `d_φ(a, b)`: the smallest rotation between two angles, in `[0, π]`.
+pub fn angle_distance(a: f64, b: f64) -> f64 {
+    let d = (a - b).rem_euclid(std::f64::consts::TAU);
+    d.min(std::f64::consts::TAU - d)
+}
+
+/// The seed's joint-position cost `c_jp = Σ_i d_φ(φ_i, φ̂_i)` (rad).
+pub fn joint_angle_distance(q: &[f64], reference: &[f64]) -> f64 {
+    q.iter()
+        .zip(reference)
+        .map(|(a, b)| angle_distance(*a, *b))
+        .sum()
+}
+
+/// The largest angle distance of any joint to its reference (rad).
+pub fn max_joint_angle_distance(q: &[f64], reference: &[f64]) -> f64 {
+    q.iter()
+        .zip(reference)
+        .map(|(a, b)| angle_distance(*a, *b))
+        .fold(0.0, f64::max)
+}
+
+/// The seed's joint-speed cost against the speed limit, `Σ max(|φ̇_i| − φ̇_lim, 0)²`. (The
+/// report prints `max(φ̇_lim − |φ̇_i|, 0)²`, which would penalize slow joints; Lee, Hwangbo and
+/// Hutter 2019 penalize speeds above the limit, as here.)
+pub fn joint_speed_excess(qd: &[f64], limit: f64) -> f64 {
+    qd.iter()
+        .map(|w| {
+            let x = (w.abs() - limit).max(0.0);
+            x * x
+        })
+        .sum()
+}
+
+/// The seed's height cost `c_h`: 1 while the base is under `threshold`, else 0.
+pub fn low_height(base_height: f64, threshold: f64) -> f64 {
+    if base_height < threshold {
+        1.0
+    } else {
+        0.0
+    }
+}
+
+/// Tilt of the base: the angle between its z axis and the vertical, from the gravity
+/// direction in the base frame (rad, 0 upright, π upside down).
+pub fn tilt(gravity_base: [f64; 3]) -> f64 {
+    (-gravity_base[2]).clamp(-1.0, 1.0).acos()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -147,6 +196,33 @@ mod tests {
             4.0 * e / ((1.0 + e) * (1.0 + e)),
             max_relative = 1e-14
         );
+    }
+
+    #[test]
+    fn recovery_terms() {
+        use std::f64::consts::PI;
+        assert_relative_eq!(angle_distance(0.3, -0.2), 0.5, max_relative = 1e-12);
+        // Across the wrap: 3 and -3 rad are 2π - 6 apart.
+        assert_relative_eq!(angle_distance(3.0, -3.0), 2.0 * PI - 6.0, max_relative = 1e-12);
+        assert_relative_eq!(angle_distance(2.0 * PI + 0.1, 0.0), 0.1, max_relative = 1e-9);
+        assert_relative_eq!(angle_distance(PI, 0.0), PI);
+        assert_relative_eq!(
+            joint_angle_distance(&[0.1, 4.0], &[0.0, -2.0]),
+            0.1 + (2.0 * PI - 6.0),
+            max_relative = 1e-12
+        );
+        assert_relative_eq!(
+            max_joint_angle_distance(&[0.1, 4.0], &[0.0, -2.0]),
+            2.0 * PI - 6.0,
+            max_relative = 1e-12
+        );
+        // 13 rad/s against a 12 rad/s limit costs 1; slower joints cost nothing.
+        assert_relative_eq!(joint_speed_excess(&[13.0, -14.0, 5.0], 12.0), 1.0 + 4.0);
+        assert_eq!(low_height(0.3, 0.35), 1.0);
+        assert_eq!(low_height(0.4, 0.35), 0.0);
+        assert_relative_eq!(tilt([0.0, 0.0, -1.0]), 0.0);
+        assert_relative_eq!(tilt([0.0, 0.0, 1.0]), PI);
+        assert_relative_eq!(tilt([1.0, 0.0, 0.0]), PI / 2.0);
     }
 
     #[test]

@@ -7,9 +7,9 @@
 //! (`sim/non_finite_resets`), and its step is reported as terminated; the run goes on.
 
 use crate::config::Config;
-use crate::robot::{Robot, NJ, NLEGS};
+use crate::robot::{Robot, NJ};
 use crate::sim::{RobotSim, SimShared};
-use crate::task::{RobotState, Task, TaskCtx};
+use crate::task::{Outcome, RobotState, Task, TaskCtx};
 use crate::terrain::Terrain;
 use contact::WorldSettings;
 use rand::SeedableRng;
@@ -95,7 +95,6 @@ impl AnymalEnv {
             .actuator
             .build(NJ, config.env.physics_dt, config.train.seed)?;
         let n = config.env.num_envs;
-        let nterms = task.term_names().len();
         // Each robot's world is built, not cloned: a cloned `Vec` loses its reserved capacity,
         // and the world's contact buffers rely on it.
         let robots = (0..n)
@@ -105,7 +104,6 @@ impl AnymalEnv {
                 Ok(RobotState::new(
                     sim,
                     ChaCha8Rng::seed_from_u64(robot_seed(config.train.seed, i)),
-                    nterms,
                 ))
             })
             .collect::<Result<Vec<_>, EnvError>>()?;
@@ -168,13 +166,15 @@ impl AnymalEnv {
 
     /// Per-term reward sums (over all robots since the last call) and the number of robot
     /// steps they cover; clears them.
+    /// The sums are in the order of the task's [`Task::terms`].
     pub fn take_term_sums(&mut self) -> (Vec<f64>, u64) {
-        let mut sums = vec![0.0; self.task.term_names().len()];
+        let terms = self.task.terms();
+        let mut sums = vec![0.0; terms.len()];
         for r in &mut self.robots {
-            for (s, x) in sums.iter_mut().zip(r.term_sums.iter_mut()) {
-                *s += *x;
-                *x = 0.0;
+            for (s, t) in sums.iter_mut().zip(terms) {
+                *s += r.term_sums[*t];
             }
+            r.term_sums.clear();
         }
         let n = self.steps_since_log * self.robots.len() as u64;
         self.steps_since_log = 0;
@@ -206,6 +206,12 @@ impl AnymalEnv {
 }
 
 /// One robot's control step; returns (reward, terminated, truncated).
+///
+/// The environment's part is only the simulation and the episode boundary: clip the action,
+/// let the task turn it into joint targets ([`Task::act`]), step the physics, let the task
+/// judge the step ([`Task::evaluate`]), and at the end of an episode keep the final
+/// observation and reset. Everything the task keeps (histories, gait, command, metrics) is
+/// updated by the task.
 #[allow(clippy::too_many_arguments)]
 fn step_robot(
     ctx: &TaskCtx,
@@ -218,81 +224,29 @@ fn step_robot(
     episode_steps: u64,
     non_finite: &mut u64,
 ) -> (f32, bool, bool) {
-    let env = &ctx.config.env;
-    let dt = ctx.dt();
+    let clip = ctx.config.env.action_clip;
     let mut a = [0.0; NJ];
     for j in 0..NJ {
         let x = action[j] as f64;
         a[j] = if x.is_finite() {
-            x.clamp(-env.action_clip, env.action_clip)
+            x.clamp(-clip, clip)
         } else {
             0.0
         };
     }
-    // Histories: the joint error and velocity now become "t-1" for the next observation.
-    r.hist_err[1] = r.hist_err[0];
-    r.hist_vel[1] = r.hist_vel[0];
-    for j in 0..NJ {
-        r.hist_err[0][j] = r.targets[j] - r.sim.q[7 + j];
-        r.hist_vel[0][j] = r.sim.v[6 + j];
-        r.prev_joint_vel[j] = r.sim.v[6 + j];
-    }
-    r.prev_action = r.action;
-    r.action = a;
     let mut targets = [0.0; NJ];
-    task.targets(ctx, r, &a, &mut targets);
-    r.targets = targets;
+    task.act(ctx, r, &a, &mut targets);
     let ok = r.sim.control_step(&ctx.shared, &targets).is_ok() && r.sim.is_finite();
     r.steps += 1;
-    let mut terms = [0.0; 32];
-    let nterms = task.term_names().len();
-    let (reward, terminated) = if ok {
-        let rew = task.reward(ctx, r, &mut terms[..nterms]);
-        for (s, t) in r.term_sums.iter_mut().zip(&terms[..nterms]) {
-            *s += t;
-        }
-        (rew, task.terminated(ctx, r))
+    let Outcome { reward, terminated } = if ok {
+        task.evaluate(ctx, r)
     } else {
         *non_finite += 1;
-        (0.0, true)
+        Outcome {
+            reward: 0.0,
+            terminated: true,
+        }
     };
-    // Feet: air time and contact memory (after the reward, which reads the swing duration).
-    for leg in 0..NLEGS {
-        if r.sim.summary.foot_contact[leg] {
-            r.air_time[leg] = 0.0;
-        } else {
-            r.air_time[leg] += dt;
-        }
-        r.prev_contact[leg] = r.sim.summary.foot_contact[leg];
-    }
-    // Episode metrics.
-    let success = if ok { task.success(ctx, r) } else { None };
-    {
-        let kin = r.sim.kin;
-        let s = r.sim.summary;
-        let m = &mut r.episode;
-        m.steps += 1;
-        m.vx_error += (kin.lin_vel_base[0] - r.command[0]).abs();
-        m.vy_error += (kin.lin_vel_base[1] - r.command[1]).abs();
-        m.yaw_error += (kin.ang_vel_base[2] - r.command[2]).abs();
-        m.torque += s.torque_abs;
-        m.power += s.power;
-        m.speed += kin.lin_vel_world[0].hypot(kin.lin_vel_world[1]);
-        m.foot_slip += s.foot_slip;
-        m.reward += reward;
-        if let Some(success) = success {
-            if success && m.success != Some(true) {
-                m.success_time = Some(r.steps as f64 * dt);
-            }
-            m.success = Some(success || m.success == Some(true));
-        }
-    }
-    // Commands.
-    r.command_timer = r.command_timer.saturating_sub(1);
-    if r.command_timer == 0 {
-        r.command = crate::task::sample_command(&ctx.config, &mut r.rng);
-        r.command_timer = (ctx.config.commands.resample_s / dt).round().max(1.0) as u64;
-    }
     let truncated = !terminated && r.steps >= episode_steps;
     if terminated || truncated {
         if ok {
@@ -339,7 +293,7 @@ impl VecEnv for AnymalEnv {
             .for_each(|(i, ((r, o), nf))| {
                 r.rng = ChaCha8Rng::seed_from_u64(robot_seed(seed, i));
                 r.sim.actuator.reseed(seed, i as u64);
-                r.term_sums.iter_mut().for_each(|x| *x = 0.0);
+                r.term_sums.clear();
                 r.last_episode = None;
                 if task.reset(ctx, r).is_err() {
                     *nf += 1;
@@ -383,8 +337,8 @@ impl VecEnv for AnymalEnv {
         // The reward per simulated second and robot over the whole rollout (unlike episode
         // returns, not biased by which episodes happened to end in this iteration).
         out.add("train/reward_rate", per_second(sums.iter().sum()));
-        for (name, s) in self.task.term_names().iter().zip(sums) {
-            out.add(format!("term/{name}"), per_second(s));
+        for (term, s) in self.task.terms().iter().zip(sums) {
+            out.add(format!("term/{}", term.name()), per_second(s));
         }
         out.add("curriculum", self.ctx.curriculum);
         out.add("sim/non_finite_resets", self.non_finite_resets() as f64);

@@ -3,9 +3,9 @@
 //! the locomotion issue: velocity tracking errors, fall rate, torque, power, cost of transport
 //! and foot slip (plus success and recovery time for tasks that define success).
 
-use crate::config::Config;
+use crate::config::{Config, SuccessConfig, TaskKind};
 use crate::env::{AnymalEnv, EnvError};
-use crate::task::{EpisodeMetrics, Task};
+use crate::task::{EndState, EpisodeMetrics, Task};
 use rl::env::{StepBuffers, VecEnv};
 use serde::{Deserialize, Serialize};
 use std::sync::Arc;
@@ -49,6 +49,48 @@ pub struct EvalReport {
     pub success_time_median: Option<f64>,
     /// 95th percentile of the time to success (s).
     pub success_time_p95: Option<f64>,
+    /// The task's deadline (s), for tasks that define success.
+    pub deadline_s: Option<f64>,
+    /// Fraction of episodes that succeeded within the deadline.
+    pub success_within_deadline: Option<f64>,
+    /// Why the episodes that did not succeed within the deadline failed: `(mode, count)`.
+    pub failure_modes: Vec<(String, usize)>,
+    /// Every episode (tasks that define success): success, its time, and the final state.
+    pub episode_results: Vec<EpisodeResult>,
+}
+
+/// One evaluated episode of a task with a success state.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct EpisodeResult {
+    /// Whether the goal was reached (and held).
+    pub success: bool,
+    /// When it was reached (s).
+    pub time: Option<f64>,
+    /// Episode length (s).
+    pub duration: f64,
+    /// The state at the last step.
+    pub end: EndState,
+}
+
+/// Classifies an episode that did not succeed within the deadline from its final state and the
+/// task's success thresholds.
+pub fn failure_mode(m: &EpisodeMetrics, s: &SuccessConfig) -> &'static str {
+    let e = &m.last;
+    if m.success == Some(true) {
+        "succeeded after the deadline"
+    } else if e.tilt > 1.2 {
+        "still on its back or side (tilt > 1.2 rad)"
+    } else if e.tilt > s.max_tilt {
+        "base tilted beyond the goal"
+    } else if e.height < s.min_height {
+        "base below the goal height"
+    } else if e.feet_down < 4 {
+        "not all four feet on the ground"
+    } else if e.max_joint_error > s.max_joint_error {
+        "joints away from the goal configuration"
+    } else {
+        "goal state reached but not held"
+    }
 }
 
 impl EvalReport {
@@ -110,7 +152,43 @@ impl EvalReport {
             success_rate,
             success_time_median: median,
             success_time_p95: p95,
+            deadline_s: None,
+            success_within_deadline: None,
+            failure_modes: Vec::new(),
+            episode_results: Vec::new(),
         }
+    }
+
+    /// Adds the success figures of a recovery task: the rate within `s.deadline_s`, the
+    /// failure modes and the per-episode results.
+    pub fn with_success(mut self, episodes: &[EpisodeMetrics], s: &SuccessConfig, dt: f64) -> Self {
+        let n = episodes.len().max(1) as f64;
+        let in_time = |m: &EpisodeMetrics| {
+            m.success == Some(true) && m.success_time.is_some_and(|t| t <= s.deadline_s + 1e-9)
+        };
+        self.deadline_s = Some(s.deadline_s);
+        self.success_within_deadline =
+            Some(episodes.iter().filter(|m| in_time(m)).count() as f64 / n);
+        let mut modes: Vec<(String, usize)> = Vec::new();
+        for m in episodes.iter().filter(|m| !in_time(m)) {
+            let mode = failure_mode(m, s);
+            match modes.iter_mut().find(|(k, _)| k == mode) {
+                Some((_, c)) => *c += 1,
+                None => modes.push((mode.to_string(), 1)),
+            }
+        }
+        modes.sort_by(|a, b| b.1.cmp(&a.1));
+        self.failure_modes = modes;
+        self.episode_results = episodes
+            .iter()
+            .map(|m| EpisodeResult {
+                success: m.success == Some(true),
+                time: m.success_time,
+                duration: m.steps as f64 * dt,
+                end: m.last,
+            })
+            .collect();
+        self
     }
 
     /// The metrics as a plain-text table.
@@ -177,10 +255,28 @@ impl EvalReport {
         if let Some(t) = self.success_time_p95 {
             rows.push(("time to success (95th pct)".into(), format!("{t:.2} s")));
         }
+        if let (Some(d), Some(r)) = (self.deadline_s, self.success_within_deadline) {
+            rows.push((
+                format!("success within {d:.1} s"),
+                format!("{:.1} %", 100.0 * r),
+            ));
+        }
+        for (mode, count) in &self.failure_modes {
+            rows.push((format!("failure: {mode}"), count.to_string()));
+        }
         let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
         rows.iter()
             .map(|(k, v)| format!("{k:<w$}  {v}\n"))
             .collect()
+    }
+}
+
+/// The success thresholds of `task`, if it defines success.
+pub fn success_config(config: &Config, task: TaskKind) -> Option<&SuccessConfig> {
+    match task {
+        TaskKind::SelfRighting => Some(&config.self_righting.success),
+        TaskKind::StandUp => Some(&config.stand_up.success),
+        TaskKind::Locomotion | TaskKind::BehaviorSelector => None,
     }
 }
 
@@ -296,13 +392,18 @@ impl Evaluator {
         }
         let dt = self.env.ctx().dt();
         let mass = self.env.ctx().shared.robot.model.total_mass();
-        EvalReport::from_episodes(
-            self.env.task().kind().name(),
+        let kind = self.env.task().kind();
+        let report = EvalReport::from_episodes(
+            kind.name(),
             &done,
             dt,
             self.config.env.episode_s,
             mass,
             command,
-        )
+        );
+        match success_config(&self.config, kind) {
+            Some(s) => report.with_success(&done, s, dt),
+            None => report,
+        }
     }
 }

@@ -11,6 +11,7 @@ pub mod eval;
 pub mod locomotion;
 pub mod plot;
 pub mod record;
+pub mod recovery;
 pub mod robot;
 pub mod sim;
 pub mod task;

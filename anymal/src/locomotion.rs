@@ -20,33 +20,35 @@ use crate::config::TaskKind;
 use crate::costs;
 use crate::robot::{NJ, NLEGS, NOMINAL_JOINTS};
 use crate::sim::SimError;
-use crate::task::{place_on_ground, push, sample_command, RobotState, Task, TaskCtx};
+use crate::task::{
+    place_on_ground, push, sample_command, Outcome, RobotState, Task, TaskCtx, Term, Terms,
+};
 use rand::RngExt;
 
 /// Observation width of the locomotion task.
 pub const OBS_DIM: usize = 97;
 
-/// Reward term names, in order.
-pub const TERMS: [&str; 19] = [
-    "lin_vel",
-    "ang_vel",
-    "height",
-    "joint_position",
-    "orientation",
-    "vertical_velocity",
-    "roll_pitch_rate",
-    "torque",
-    "power",
-    "joint_acceleration",
-    "joint_speed",
-    "body_impulse",
-    "body_slippage",
-    "foot_slippage",
-    "foot_clearance",
-    "self_collision",
-    "action_difference",
-    "air_time",
-    "termination",
+/// The reward terms of the locomotion task, in the order they are logged.
+pub const TERMS: [Term; 19] = [
+    Term::LinVel,
+    Term::AngVel,
+    Term::Height,
+    Term::JointPosition,
+    Term::Orientation,
+    Term::VerticalVelocity,
+    Term::RollPitchRate,
+    Term::Torque,
+    Term::Power,
+    Term::JointAcceleration,
+    Term::JointSpeed,
+    Term::BodyImpulse,
+    Term::BodySlippage,
+    Term::FootSlippage,
+    Term::FootClearance,
+    Term::SelfCollision,
+    Term::ActionDifference,
+    Term::AirTime,
+    Term::Termination,
 ];
 
 /// The locomotion task.
@@ -90,30 +92,32 @@ pub fn write_proprioception(
         let x = r.sim.v[6 + j] + r.noise(amp(n.joint_vel));
         push(out, k, x);
     }
+    let p = &r.proprio;
     for h in 0..2 {
         for j in 0..NJ {
-            push(out, k, r.hist_err[h][j]);
+            push(out, k, p.hist_err[h][j]);
         }
     }
     for h in 0..2 {
         for j in 0..NJ {
-            push(out, k, r.hist_vel[h][j]);
+            push(out, k, p.hist_vel[h][j]);
         }
     }
     for j in 0..NJ {
-        push(out, k, r.action[j]);
+        push(out, k, p.action[j]);
     }
 }
 
-/// The regularizing cost terms shared by the tasks, already multiplied by their coefficients,
-/// the curriculum factor and the control period, written into `terms[first..]` in the order
-/// of [`TERMS`] from "torque" to "action_difference" (10 values); returns their (negative) sum.
-pub fn regularization(ctx: &TaskCtx, r: &RobotState, terms: &mut [f64]) -> f64 {
+/// Locomotion's regularizing cost terms (torque to action difference), multiplied by their
+/// coefficients, the curriculum factor and the control period, written into `terms`; returns
+/// their (negative) sum.
+pub fn regularization(ctx: &TaskCtx, r: &RobotState, terms: &mut Terms) -> f64 {
     let w = &ctx.config.rewards;
     let dt = ctx.dt();
     let s = &r.sim.summary;
     let kin = &r.sim.kin;
     let qd = r.sim.joint_vel();
+    let p = &r.proprio;
     let scale = -ctx.curriculum * dt;
     let mut clearance = 0.0;
     for leg in 0..NLEGS {
@@ -124,21 +128,33 @@ pub fn regularization(ctx: &TaskCtx, r: &RobotState, terms: &mut [f64]) -> f64 {
         }
     }
     let values = [
-        w.torque * s.torque_sq,
-        w.power * s.power,
-        w.joint_acceleration * costs::joint_acceleration(qd, &r.prev_joint_vel, dt),
-        w.joint_speed * costs::joint_speed(qd),
-        w.body_impulse * costs::body_impulse([s.body_impulse], dt),
-        w.body_slippage * s.body_slip_sq,
-        w.foot_slippage * s.foot_slip_sq,
-        w.foot_clearance * clearance,
-        w.self_collision * costs::self_collision(s.self_collisions),
-        w.action_difference * costs::action_difference(&r.action, &r.prev_action),
+        (Term::Torque, w.torque * s.torque_sq),
+        (Term::Power, w.power * s.power),
+        (
+            Term::JointAcceleration,
+            w.joint_acceleration * costs::joint_acceleration(qd, &p.prev_joint_vel, dt),
+        ),
+        (Term::JointSpeed, w.joint_speed * costs::joint_speed(qd)),
+        (
+            Term::BodyImpulse,
+            w.body_impulse * costs::body_impulse([s.body_impulse], dt),
+        ),
+        (Term::BodySlippage, w.body_slippage * s.body_slip_sq),
+        (Term::FootSlippage, w.foot_slippage * s.foot_slip_sq),
+        (Term::FootClearance, w.foot_clearance * clearance),
+        (
+            Term::SelfCollision,
+            w.self_collision * costs::self_collision(s.self_collisions),
+        ),
+        (
+            Term::ActionDifference,
+            w.action_difference * costs::action_difference(&p.action, &p.prev_action),
+        ),
     ];
     let mut sum = 0.0;
-    for (t, v) in terms.iter_mut().zip(values) {
-        *t = scale * v;
-        sum += *t;
+    for (t, v) in values {
+        terms[t] = scale * v;
+        sum += terms[t];
     }
     sum
 }
@@ -161,8 +177,12 @@ impl Task for Locomotion {
         OBS_DIM
     }
 
-    fn term_names(&self) -> &'static [&'static str] {
+    fn terms(&self) -> &'static [Term] {
         &TERMS
+    }
+
+    fn action_reference(&self) -> &'static [f64; NJ] {
+        &NOMINAL_JOINTS
     }
 
     fn reset(&self, ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
@@ -208,14 +228,7 @@ impl Task for Locomotion {
         debug_assert_eq!(k, OBS_DIM);
     }
 
-    fn targets(&self, ctx: &TaskCtx, _r: &RobotState, a: &[f64; NJ], out: &mut [f64; NJ]) {
-        let s = ctx.config.env.action_scale;
-        for j in 0..NJ {
-            out[j] = NOMINAL_JOINTS[j] + s * a[j];
-        }
-    }
-
-    fn reward(&self, ctx: &TaskCtx, r: &RobotState, terms: &mut [f64]) -> f64 {
+    fn reward(&self, ctx: &TaskCtx, r: &RobotState, terminated: bool, terms: &mut Terms) -> f64 {
         let w = &ctx.config.rewards;
         let dt = ctx.dt();
         let kin = &r.sim.kin;
@@ -234,32 +247,62 @@ impl Task for Locomotion {
         if moving {
             for leg in 0..NLEGS {
                 let touch = r.sim.summary.foot_contact[leg];
-                if touch && !r.prev_contact[leg] {
-                    air += r.air_time[leg] - w.air_time_target;
+                if touch && !r.gait.prev_contact[leg] {
+                    air += r.gait.air_time[leg] - w.air_time_target;
                 }
             }
         }
         let c = ctx.curriculum;
-        terms[0] = w.lin_vel * lin * dt;
-        terms[1] = w.ang_vel * ang * dt;
-        terms[2] = -w.height * costs::height(kin.height, w.height_target) * dt;
-        terms[3] =
-            -c * w.joint_position * costs::joint_position(r.sim.joint_pos(), &NOMINAL_JOINTS) * dt;
-        terms[4] = -w.orientation * costs::orientation(kin.gravity_base) * dt;
-        terms[5] = -w.vertical_velocity * kin.lin_vel_base[2].powi(2) * dt;
-        terms[6] = -c
-            * w.roll_pitch_rate
-            * (kin.ang_vel_base[0].powi(2) + kin.ang_vel_base[1].powi(2))
-            * dt;
-        let reg = regularization(ctx, r, &mut terms[7..17]);
-        terms[17] = w.air_time * air * dt;
-        terms[18] = if self.terminated(ctx, r) {
-            -w.termination
-        } else {
-            0.0
-        };
-        let step = terms[..7].iter().sum::<f64>() + reg + terms[17];
-        clip_step_reward(w.only_positive, step) + terms[18]
+        let ab = &kin.ang_vel_base;
+        let posture = [
+            (Term::LinVel, w.lin_vel * lin * dt),
+            (Term::AngVel, w.ang_vel * ang * dt),
+            (
+                Term::Height,
+                -w.height * costs::height(kin.height, w.height_target) * dt,
+            ),
+            (
+                Term::JointPosition,
+                -c * w.joint_position * costs::joint_position(r.sim.joint_pos(), &NOMINAL_JOINTS)
+                    * dt,
+            ),
+            (
+                Term::Orientation,
+                -w.orientation * costs::orientation(kin.gravity_base) * dt,
+            ),
+            (
+                Term::VerticalVelocity,
+                -w.vertical_velocity * kin.lin_vel_base[2].powi(2) * dt,
+            ),
+            (
+                Term::RollPitchRate,
+                -c * w.roll_pitch_rate * (ab[0].powi(2) + ab[1].powi(2)) * dt,
+            ),
+        ];
+        for (t, v) in posture {
+            terms[t] = v;
+        }
+        let reg = regularization(ctx, r, terms);
+        terms[Term::AirTime] = w.air_time * air * dt;
+        terms[Term::Termination] = if terminated { -w.termination } else { 0.0 };
+        let step = posture.iter().map(|(_, v)| v).sum::<f64>() + reg + terms[Term::AirTime];
+        clip_step_reward(w.only_positive, step) + terms[Term::Termination]
+    }
+
+    /// Judges the step, then updates the gait memory (after the reward, which reads the swing
+    /// duration), the episode metrics and the command.
+    fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
+        let terminated = self.terminated(ctx, r);
+        let mut terms = Terms::default();
+        let reward = self.reward(ctx, r, terminated, &mut terms);
+        r.term_sums.add(&terms);
+        let dt = ctx.dt();
+        let contact = r.sim.summary.foot_contact;
+        r.gait.update(&contact, dt);
+        let command = r.command;
+        r.episode.record(&r.sim, command, reward);
+        r.tick_command(&ctx.config, dt);
+        Outcome { reward, terminated }
     }
 
     fn terminated(&self, ctx: &TaskCtx, r: &RobotState) -> bool {

@@ -127,6 +127,15 @@ pub struct ControlSummary {
     pub torque: [f64; NJ],
     /// Physics steps whose contact solver did not converge.
     pub unconverged: usize,
+    /// Mean over the physics steps of the mean impulse magnitude of the ground contacts other
+    /// than the feet, `Σ ‖i_c‖ / (|I_c| − |I_c,f|)` (N s; 0 in a step without such contacts):
+    /// the seed's body-impulse cost `c_bi`.
+    pub body_impulse_mean: f64,
+    /// Mean over the physics steps of the mean squared slip speed of all ground contacts,
+    /// `Σ ‖v_c‖² / |I_c|` ((m/s)²): the seed's body-slippage cost `c_bs`.
+    pub contact_slip_sq_mean: f64,
+    /// Ground contacts of bodies other than the feet at the last physics step.
+    pub body_contacts: usize,
 }
 
 /// Kinematic quantities of the robot at the end of a control step, in the forms the
@@ -239,18 +248,25 @@ impl RobotSim {
             let mut foot_slip_sq = 0.0;
             let mut foot_slip = 0.0;
             let mut body_slip_sq = 0.0;
+            let (mut n_body, mut n_all) = (0usize, 0usize);
+            let (mut body_impulse, mut all_slip_sq) = (0.0, 0.0);
             for c in &report.contacts {
                 if c.contact.kind != ContactKind::Ground || c.impulse_local.z <= 0.0 {
                     continue;
                 }
                 let slip = c.slip_speed();
+                n_all += 1;
+                all_slip_sq += slip * slip;
                 if let Some(leg) = shared.shape_leg[c.contact.shape] {
                     s.foot_contact[leg] = true;
                     s.foot_impulse[leg] += c.impulse_local.z;
                     foot_slip_sq += slip * slip;
                     foot_slip += slip;
                 } else {
-                    s.body_impulse += c.impulse.norm();
+                    let impulse = c.impulse.norm();
+                    s.body_impulse += impulse;
+                    body_impulse += impulse;
+                    n_body += 1;
                     body_slip_sq += slip * slip;
                     match class[c.contact.body] {
                         BodyClass::Base => s.base_contact = true,
@@ -258,6 +274,13 @@ impl RobotSim {
                         BodyClass::Shank => s.shank_contact = true,
                     }
                 }
+            }
+            s.body_contacts = n_body;
+            if n_body > 0 {
+                s.body_impulse_mean += body_impulse / n_body as f64 * inv_n;
+            }
+            if n_all > 0 {
+                s.contact_slip_sq_mean += all_slip_sq / n_all as f64 * inv_n;
             }
             s.foot_slip_sq += foot_slip_sq * inv_n;
             s.foot_slip += foot_slip * inv_n;
@@ -320,6 +343,38 @@ impl RobotSim {
             k.foot_vel[leg] = [vel.linear.x, vel.linear.y, vel.linear.z];
             k.foot_height[leg] = p.z - shared.terrain.height(p.x, p.y);
         }
+    }
+
+    /// Height of the robot's lowest point above the terrain under its base: the lowest point
+    /// of any collision shape (exact for the primitives; after a reset or a step, which update
+    /// the placements).
+    pub fn lowest_point(&self, shared: &SimShared) -> f64 {
+        let ground = shared.terrain.height(self.q[0], self.q[1]);
+        shared
+            .collision
+            .shapes()
+            .iter()
+            .map(|s| {
+                let m = s.world_placement(&self.data.oMi[s.joint]);
+                // Row z of the rotation: how far each shape axis reaches down.
+                let rz = m.rotation.row(2);
+                let (ax, ay, az) = (rz[0].abs(), rz[1].abs(), rz[2].abs());
+                let reach = match s.shape {
+                    dynamics::Shape::Sphere { radius } => radius,
+                    dynamics::Shape::Box { half_extents: h } => ax * h.x + ay * h.y + az * h.z,
+                    dynamics::Shape::Cylinder {
+                        radius,
+                        half_length,
+                    } => az * half_length + radius * (1.0 - az * az).max(0.0).sqrt(),
+                    dynamics::Shape::Capsule {
+                        radius,
+                        half_length,
+                    } => az * half_length + radius,
+                    _ => s.bounding_radius,
+                };
+                m.translation.z - reach - ground
+            })
+            .fold(f64::INFINITY, f64::min)
     }
 
     /// Joint positions (12).

@@ -33,6 +33,135 @@ impl TaskCtx {
     }
 }
 
+/// A reward or cost term, by name. Each task lists the terms it uses ([`Task::terms`]); the
+/// values of a step are a [`Terms`], indexed by term.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Term {
+    /// Linear-velocity tracking reward.
+    LinVel,
+    /// Yaw-rate tracking reward.
+    AngVel,
+    /// Height cost.
+    Height,
+    /// Joint-position cost (to the task's reference configuration).
+    JointPosition,
+    /// Orientation cost.
+    Orientation,
+    /// Vertical base velocity cost.
+    VerticalVelocity,
+    /// Roll and pitch rate cost.
+    RollPitchRate,
+    /// Torque cost.
+    Torque,
+    /// Mechanical power cost.
+    Power,
+    /// Joint-acceleration cost.
+    JointAcceleration,
+    /// Joint-speed cost.
+    JointSpeed,
+    /// Body-impulse cost.
+    BodyImpulse,
+    /// Body-slippage cost.
+    BodySlippage,
+    /// Foot-slippage cost.
+    FootSlippage,
+    /// Foot-clearance cost.
+    FootClearance,
+    /// Self-collision cost.
+    SelfCollision,
+    /// Action-difference cost.
+    ActionDifference,
+    /// Air-time reward.
+    AirTime,
+    /// One-off termination cost.
+    Termination,
+}
+
+impl Term {
+    /// Number of terms.
+    pub const COUNT: usize = 19;
+
+    /// Every term, in index order.
+    pub const ALL: [Term; Term::COUNT] = [
+        Term::LinVel,
+        Term::AngVel,
+        Term::Height,
+        Term::JointPosition,
+        Term::Orientation,
+        Term::VerticalVelocity,
+        Term::RollPitchRate,
+        Term::Torque,
+        Term::Power,
+        Term::JointAcceleration,
+        Term::JointSpeed,
+        Term::BodyImpulse,
+        Term::BodySlippage,
+        Term::FootSlippage,
+        Term::FootClearance,
+        Term::SelfCollision,
+        Term::ActionDifference,
+        Term::AirTime,
+        Term::Termination,
+    ];
+
+    /// The name used in logs (`term/<name>`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Term::LinVel => "lin_vel",
+            Term::AngVel => "ang_vel",
+            Term::Height => "height",
+            Term::JointPosition => "joint_position",
+            Term::Orientation => "orientation",
+            Term::VerticalVelocity => "vertical_velocity",
+            Term::RollPitchRate => "roll_pitch_rate",
+            Term::Torque => "torque",
+            Term::Power => "power",
+            Term::JointAcceleration => "joint_acceleration",
+            Term::JointSpeed => "joint_speed",
+            Term::BodyImpulse => "body_impulse",
+            Term::BodySlippage => "body_slippage",
+            Term::FootSlippage => "foot_slippage",
+            Term::FootClearance => "foot_clearance",
+            Term::SelfCollision => "self_collision",
+            Term::ActionDifference => "action_difference",
+            Term::AirTime => "air_time",
+            Term::Termination => "termination",
+        }
+    }
+}
+
+/// The values of the reward terms of one step (or their sums), indexed by [`Term`]; terms a
+/// task does not use stay zero.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Terms([f64; Term::COUNT]);
+
+impl std::ops::Index<Term> for Terms {
+    type Output = f64;
+    fn index(&self, t: Term) -> &f64 {
+        &self.0[t as usize]
+    }
+}
+
+impl std::ops::IndexMut<Term> for Terms {
+    fn index_mut(&mut self, t: Term) -> &mut f64 {
+        &mut self.0[t as usize]
+    }
+}
+
+impl Terms {
+    /// Adds `other` term by term.
+    pub fn add(&mut self, other: &Terms) {
+        for (a, b) in self.0.iter_mut().zip(other.0) {
+            *a += b;
+        }
+    }
+
+    /// Sets every term to zero.
+    pub fn clear(&mut self) {
+        self.0 = [0.0; Term::COUNT];
+    }
+}
+
 /// Per-episode accumulators of the evaluation metrics.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 pub struct EpisodeMetrics {
@@ -56,26 +185,48 @@ pub struct EpisodeMetrics {
     pub foot_slip: f64,
     /// Sum of the undiscounted reward.
     pub reward: f64,
-    /// Task-specific success (e.g. recovered), if the task defines one.
+    /// Task-specific success (e.g. righted), if the task defines one.
     pub success: Option<bool>,
-    /// Time of success (s), if any.
+    /// Time of success (s): when the success state was reached in the hold that confirmed it.
     pub success_time: Option<f64>,
+    /// State at the last step (recovery tasks: what a failure looked like).
+    pub last: EndState,
 }
 
-/// Everything about one robot of the batch: its simulation, random generator, command,
-/// histories and episode accumulators. Tasks read and write it.
-#[derive(Clone, Debug)]
-pub struct RobotState {
-    /// The simulation.
-    pub sim: RobotSim,
-    /// This robot's random generator (resets, commands, observation noise).
-    pub rng: ChaCha8Rng,
-    /// Velocity command `(v_x, v_y, ω_z)` in the base frame.
-    pub command: [f64; 3],
-    /// Control steps until the command is resampled.
-    pub command_timer: u64,
-    /// Control steps in the current episode.
-    pub steps: u64,
+/// The state of a robot at the end of an episode, for telling failure modes apart.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct EndState {
+    /// Tilt of the base (rad).
+    pub tilt: f64,
+    /// Largest angle distance of a joint to the task's goal configuration (rad).
+    pub max_joint_error: f64,
+    /// Feet touching the ground.
+    pub feet_down: u8,
+    /// Base height above the terrain (m).
+    pub height: f64,
+}
+
+impl EpisodeMetrics {
+    /// Adds one control step of `sim` under `command` with its `reward`.
+    pub fn record(&mut self, sim: &RobotSim, command: [f64; 3], reward: f64) {
+        let kin = sim.kin;
+        let s = sim.summary;
+        self.steps += 1;
+        self.vx_error += (kin.lin_vel_base[0] - command[0]).abs();
+        self.vy_error += (kin.lin_vel_base[1] - command[1]).abs();
+        self.yaw_error += (kin.ang_vel_base[2] - command[2]).abs();
+        self.torque += s.torque_abs;
+        self.power += s.power;
+        self.speed += kin.lin_vel_world[0].hypot(kin.lin_vel_world[1]);
+        self.foot_slip += s.foot_slip;
+        self.reward += reward;
+    }
+}
+
+/// The proprioceptive memory every task's observation carries (the seed's Table 1): the last
+/// two actions, the joint targets, and the histories of joint position errors and velocities.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Proprio {
     /// Clipped action of the last step.
     pub action: [f64; NJ],
     /// Clipped action of the step before.
@@ -88,12 +239,120 @@ pub struct RobotState {
     pub hist_err: [[f64; NJ]; 2],
     /// Joint velocities at the previous two control steps (newest first).
     pub hist_vel: [[f64; NJ]; 2],
+}
+
+impl Proprio {
+    /// The memory at the start of an episode: histories hold the initial joint state (zero
+    /// errors), the targets the initial joint positions, no previous action.
+    pub fn start(q: &[f64], qd: &[f64]) -> Self {
+        let q: [f64; NJ] = q.try_into().expect("12 joints");
+        let qd: [f64; NJ] = qd.try_into().expect("12 joints");
+        Self {
+            action: [0.0; NJ],
+            prev_action: [0.0; NJ],
+            targets: q,
+            prev_joint_vel: qd,
+            hist_err: [[0.0; NJ]; 2],
+            hist_vel: [qd; 2],
+        }
+    }
+
+    /// Before a control step with action `a` from joint state `(q, qd)`: the current joint
+    /// error and velocity become "t−1" for the next observation, `a` the last action.
+    pub fn shift(&mut self, q: &[f64], qd: &[f64], a: &[f64; NJ]) {
+        self.hist_err[1] = self.hist_err[0];
+        self.hist_vel[1] = self.hist_vel[0];
+        for j in 0..NJ {
+            self.hist_err[0][j] = self.targets[j] - q[j];
+            self.hist_vel[0][j] = qd[j];
+            self.prev_joint_vel[j] = qd[j];
+        }
+        self.prev_action = self.action;
+        self.action = *a;
+    }
+}
+
+/// Foot air time and contact memory (locomotion's stepping reward).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Gait {
     /// Time since each foot last touched the ground (s).
     pub air_time: [f64; NLEGS],
     /// Foot contact state at the previous step.
     pub prev_contact: [bool; NLEGS],
+}
+
+impl Default for Gait {
+    fn default() -> Self {
+        Self {
+            air_time: [0.0; NLEGS],
+            prev_contact: [true; NLEGS],
+        }
+    }
+}
+
+impl Gait {
+    /// After a control step of `dt` with the feet's contact states `contact`.
+    pub fn update(&mut self, contact: &[bool; NLEGS], dt: f64) {
+        for leg in 0..NLEGS {
+            if contact[leg] {
+                self.air_time[leg] = 0.0;
+            } else {
+                self.air_time[leg] += dt;
+            }
+            self.prev_contact[leg] = contact[leg];
+        }
+    }
+}
+
+/// Confirms a success state by holding it: success is declared once the state has held for
+/// `hold_steps` consecutive control steps, and timed from when that hold began.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Hold {
+    /// Consecutive control steps in the success state so far.
+    pub steps: u64,
+}
+
+impl Hold {
+    /// Updates the hold with this step's state (`now`, at control step `step` of the episode)
+    /// and the episode's metrics: sets `success` (and its time) when the hold completes.
+    pub fn update(&mut self, now: bool, step: u64, hold_steps: u64, dt: f64, m: &mut EpisodeMetrics) {
+        self.steps = if now { self.steps + 1 } else { 0 };
+        if m.success != Some(true) {
+            if self.steps >= hold_steps.max(1) {
+                m.success = Some(true);
+                // The hold began at control step `step + 1 − steps`, which ends at
+                // `(step + 2 − steps) · dt`.
+                m.success_time = Some((step + 2 - self.steps) as f64 * dt);
+            } else {
+                m.success = Some(false);
+            }
+        }
+    }
+}
+
+/// Everything about one robot of the batch: its simulation, random generator, and the state
+/// its task keeps (command, proprioceptive memory, gait, success hold, episode metrics). The
+/// environment only steps the simulation; the task reads and updates the rest.
+#[derive(Clone, Debug)]
+pub struct RobotState {
+    /// The simulation.
+    pub sim: RobotSim,
+    /// This robot's random generator (resets, commands, observation noise).
+    pub rng: ChaCha8Rng,
+    /// Velocity command `(v_x, v_y, ω_z)` in the base frame.
+    pub command: [f64; 3],
+    /// Control steps until the command is resampled.
+    pub command_timer: u64,
+    /// Control steps in the current episode.
+    pub steps: u64,
+    /// Actions, targets and the joint histories.
+    pub proprio: Proprio,
+    /// Foot air time (locomotion).
+    pub gait: Gait,
+    /// Success hold (recovery tasks).
+    pub hold: Hold,
     /// Per-term sums since the last [`crate::env::AnymalEnv::take_term_sums`].
-    pub term_sums: Vec<f64>,
+    pub term_sums: Terms,
     /// Metrics of the current episode.
     pub episode: EpisodeMetrics,
     /// Metrics of the last finished episode (set when an episode ends).
@@ -107,22 +366,17 @@ pub struct RobotState {
 
 impl RobotState {
     /// A robot with zeroed histories (call [`Task::reset`] before use).
-    pub fn new(sim: RobotSim, rng: ChaCha8Rng, num_terms: usize) -> Self {
+    pub fn new(sim: RobotSim, rng: ChaCha8Rng) -> Self {
         Self {
             sim,
             rng,
             command: [0.0; 3],
             command_timer: 0,
             steps: 0,
-            action: [0.0; NJ],
-            prev_action: [0.0; NJ],
-            targets: [0.0; NJ],
-            prev_joint_vel: [0.0; NJ],
-            hist_err: [[0.0; NJ]; 2],
-            hist_vel: [[0.0; NJ]; 2],
-            air_time: [0.0; NLEGS],
-            prev_contact: [true; NLEGS],
-            term_sums: vec![0.0; num_terms],
+            proprio: Proprio::default(),
+            gait: Gait::default(),
+            hold: Hold::default(),
+            term_sums: Terms::default(),
             episode: EpisodeMetrics::default(),
             last_episode: None,
             episodes_done: 0,
@@ -133,17 +387,10 @@ impl RobotState {
     /// Clears the per-episode state after the simulation was put at its initial state: the
     /// histories hold the initial joint state, the targets the initial joint positions.
     pub fn start_episode(&mut self) {
-        let q: [f64; NJ] = self.sim.joint_pos().try_into().expect("12 joints");
-        let qd: [f64; NJ] = self.sim.joint_vel().try_into().expect("12 joints");
         self.steps = 0;
-        self.action = [0.0; NJ];
-        self.prev_action = [0.0; NJ];
-        self.targets = q;
-        self.prev_joint_vel = qd;
-        self.hist_err = [[0.0; NJ]; 2];
-        self.hist_vel = [qd; 2];
-        self.air_time = [0.0; NLEGS];
-        self.prev_contact = [true; NLEGS];
+        self.proprio = Proprio::start(self.sim.joint_pos(), self.sim.joint_vel());
+        self.gait = Gait::default();
+        self.hold = Hold::default();
         self.episode = EpisodeMetrics::default();
     }
 
@@ -160,31 +407,72 @@ impl RobotState {
     pub fn observed_height(&self) -> f64 {
         self.height_estimate.unwrap_or(self.sim.kin.height)
     }
+
+    /// Counts down the command timer of a control step of `dt` and resamples the command when
+    /// it runs out.
+    pub fn tick_command(&mut self, config: &Config, dt: f64) {
+        self.command_timer = self.command_timer.saturating_sub(1);
+        if self.command_timer == 0 {
+            self.command = sample_command(config, &mut self.rng);
+            self.command_timer = (config.commands.resample_s / dt).round().max(1.0) as u64;
+        }
+    }
 }
 
-/// One MDP over the ANYmal simulation.
+/// What a control step gave, as the task judged it.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Outcome {
+    /// The step's reward.
+    pub reward: f64,
+    /// Whether the new state is terminal (a failure).
+    pub terminated: bool,
+}
+
+/// One MDP over the ANYmal simulation. The environment calls, per control step,
+/// [`Task::act`] (before the physics), then [`Task::evaluate`] (after it), then
+/// [`Task::reset`] if the episode ended, then [`Task::observe`].
 pub trait Task: Send + Sync + std::fmt::Debug {
     /// Which task this is.
     fn kind(&self) -> TaskKind;
     /// Observation width.
     fn obs_dim(&self) -> usize;
-    /// Names of the reward terms, in the order [`Task::reward`] writes them.
-    fn term_names(&self) -> &'static [&'static str];
+    /// The reward terms this task uses, in the order they are logged.
+    fn terms(&self) -> &'static [Term];
     /// Starts a new episode: puts the simulation at a sampled initial state (through
     /// [`RobotSim::reset`]), samples the command, and calls [`RobotState::start_episode`].
     fn reset(&self, ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError>;
     /// Writes the observation (with noise when `noisy`).
     fn observe(&self, ctx: &TaskCtx, r: &mut RobotState, noisy: bool, out: &mut [f32]);
-    /// Joint targets for the clipped action `a` (the action interpretation of the task).
-    fn targets(&self, ctx: &TaskCtx, r: &RobotState, a: &[f64; NJ], out: &mut [f64; NJ]);
-    /// Reward of the step just taken; writes each term (already weighted and multiplied by
-    /// the control period) into `terms` and returns their sum.
-    fn reward(&self, ctx: &TaskCtx, r: &RobotState, terms: &mut [f64]) -> f64;
+    /// The configuration the action is an offset from (`target = reference + scale · a`).
+    fn action_reference(&self) -> &'static [f64; NJ];
+    /// Before the physics of a control step with the clipped action `a`: shifts the
+    /// proprioceptive memory and writes the joint targets.
+    fn act(&self, ctx: &TaskCtx, r: &mut RobotState, a: &[f64; NJ], targets: &mut [f64; NJ]) {
+        r.proprio.shift(r.sim.joint_pos(), r.sim.joint_vel(), a);
+        let s = ctx.config.env.action_scale;
+        let reference = self.action_reference();
+        for j in 0..NJ {
+            targets[j] = reference[j] + s * a[j];
+        }
+        r.proprio.targets = *targets;
+    }
     /// Whether the state is terminal (a failure).
     fn terminated(&self, ctx: &TaskCtx, r: &RobotState) -> bool;
-    /// Task-specific success of the current state, if the task has one (recovery tasks).
-    fn success(&self, _ctx: &TaskCtx, _r: &RobotState) -> Option<bool> {
-        None
+    /// Reward of the step just taken, given whether it `terminated`; writes each term
+    /// (already weighted and multiplied by the control period) into `terms` and returns
+    /// the reward.
+    fn reward(&self, ctx: &TaskCtx, r: &RobotState, terminated: bool, terms: &mut Terms) -> f64;
+    /// After the physics of a control step: judges it (termination once, then the reward) and
+    /// updates the task's state of the robot (term sums, metrics, and whatever else the task
+    /// keeps). The default does exactly that; tasks add their own bookkeeping around it.
+    fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
+        let terminated = self.terminated(ctx, r);
+        let mut terms = Terms::default();
+        let reward = self.reward(ctx, r, terminated, &mut terms);
+        r.term_sums.add(&terms);
+        let command = r.command;
+        r.episode.record(&r.sim, command, reward);
+        Outcome { reward, terminated }
     }
 }
 

@@ -2,6 +2,7 @@
 
 use crate::config::{Config, TaskKind};
 use crate::locomotion::Locomotion;
+use crate::recovery::{SelfRighting, StandUp};
 use crate::task::Task;
 use std::sync::Arc;
 
@@ -9,7 +10,7 @@ use std::sync::Arc;
 #[derive(Debug, thiserror::Error)]
 pub enum TaskError {
     /// The task is not part of this build.
-    #[error("task `{0}` is not available in this build (available: locomotion)")]
+    #[error("task `{0}` is not available in this build (available: locomotion, self-righting, stand-up)")]
     Unavailable(&'static str),
 }
 
@@ -17,6 +18,8 @@ pub enum TaskError {
 pub fn make(kind: TaskKind, _config: &Config) -> Result<Arc<dyn Task>, TaskError> {
     match kind {
         TaskKind::Locomotion => Ok(Arc::new(Locomotion)),
+        TaskKind::SelfRighting => Ok(Arc::new(SelfRighting)),
+        TaskKind::StandUp => Ok(Arc::new(StandUp)),
         other => Err(TaskError::Unavailable(other.name())),
     }
 }

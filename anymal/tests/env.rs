@@ -83,7 +83,7 @@ fn observation_layout_matches_the_documentation() {
     }
     // After one step the newest history entries are the errors and velocities before it.
     let before: Vec<f64> = e.robots()[0].sim.v[6..].to_vec();
-    let targets = e.robots()[0].targets;
+    let targets = e.robots()[0].proprio.targets;
     let q_before: Vec<f64> = e.robots()[0].sim.q[7..].to_vec();
     let actions = vec![0.25f32; 4 * 12];
     b.step(&mut e, &actions);
@@ -282,7 +282,7 @@ fn only_positive_rewards_clip_each_step_but_keep_the_termination_cost() {
 
 #[test]
 fn tracking_reward_is_full_when_the_robot_moves_as_commanded() {
-    use anymal::task::Task;
+    use anymal::task::{Task, Term};
     let mut e = env(1, false);
     let mut b = Bufs::new(1);
     e.reset(8, &mut b.obs);
@@ -295,18 +295,12 @@ fn tracking_reward_is_full_when_the_robot_moves_as_commanded() {
         r.sim.kin.ang_vel_base[2],
     ];
     let r = e.robots()[0].clone();
-    let mut terms = vec![0.0; TERMS.len()];
-    Locomotion.reward(e.ctx(), &r, &mut terms);
-    assert!(
-        (terms[0] - w.lin_vel * dt).abs() < 1e-12,
-        "lin_vel {}",
-        terms[0]
-    );
-    assert!(
-        (terms[1] - w.ang_vel * dt).abs() < 1e-12,
-        "ang_vel {}",
-        terms[1]
-    );
+    let mut terms = anymal::task::Terms::default();
+    Locomotion.reward(e.ctx(), &r, false, &mut terms);
+    let lin = terms[Term::LinVel];
+    assert!((lin - w.lin_vel * dt).abs() < 1e-12, "lin_vel {lin}");
+    let ang = terms[Term::AngVel];
+    assert!((ang - w.ang_vel * dt).abs() < 1e-12, "ang_vel {ang}");
     // Orientation: upright gives no cost.
-    assert!(terms[4].abs() < 1e-9);
+    assert!(terms[Term::Orientation].abs() < 1e-9);
 }

@@ -64,6 +64,12 @@ pub struct CollisionShape {
     pub shape: Shape,
     /// Radius of a sphere about the shape origin that contains it (broad phase).
     pub bounding_radius: f64,
+    /// Half of the axis segment of a capsule that contains the shape (shape frame; zero for a
+    /// sphere): the mid phase of the self-collision test, much tighter than the bounding
+    /// sphere for the long, thin leg shapes.
+    pub capsule_half_axis: Vector3<f64>,
+    /// Radius of that capsule.
+    pub capsule_radius: f64,
     /// The same shape for parry, in parry's axis convention (see [`CollisionShape::parry_pose`]).
     pub parry: SharedShape,
 }
@@ -121,11 +127,33 @@ impl CollisionShape {
                 )));
             }
         };
+        let (capsule_half_axis, capsule_radius) = match &shape {
+            Shape::Box { half_extents: h } => {
+                // Along the longest axis, with the other two half extents as radius.
+                let k = h.imax();
+                let mut axis = Vector3::zeros();
+                axis[k] = h[k];
+                let (i, j) = ((k + 1) % 3, (k + 2) % 3);
+                (axis, h[i].hypot(h[j]))
+            }
+            Shape::Sphere { radius } => (Vector3::zeros(), *radius),
+            Shape::Cylinder {
+                radius,
+                half_length,
+            }
+            | Shape::Capsule {
+                radius,
+                half_length,
+            } => (Vector3::new(0.0, 0.0, *half_length), *radius),
+            Shape::Mesh { .. } => unreachable!("meshes were refused above"),
+        };
         Ok(Self {
             joint,
             placement,
             shape,
             bounding_radius,
+            capsule_half_axis,
+            capsule_radius,
             parry,
         })
     }
@@ -517,12 +545,45 @@ impl CollisionModel {
                 }
             }
         }
+        // World placements of the shapes, once per call (on the stack for up to 64 shapes).
+        const MAX_CACHED: usize = 64;
+        let mut cache = [SE3::identity(); MAX_CACHED];
+        let cached = !self.pairs.is_empty() && self.shapes.len() <= MAX_CACHED;
+        if cached {
+            for (c, s) in cache.iter_mut().zip(&self.shapes) {
+                *c = s.world_placement(&o_m_i[s.joint]);
+            }
+        }
         for &(a, b) in &self.pairs {
             let (sa, sb) = (&self.shapes[a], &self.shapes[b]);
-            let wa = sa.world_placement(&o_m_i[sa.joint]);
-            let wb = sb.world_placement(&o_m_i[sb.joint]);
-            let d = (wa.translation - wb.translation).norm();
-            if d - sa.bounding_radius - sb.bounding_radius > self.margin {
+            // Broad phase: bounding spheres (squared distances, no root).
+            let reach = sa.bounding_radius + sb.bounding_radius + self.margin;
+            let (wa, wb) = if cached {
+                let d = cache[a].translation - cache[b].translation;
+                if d.norm_squared() > reach * reach {
+                    continue;
+                }
+                (cache[a], cache[b])
+            } else {
+                let wa = sa.world_placement(&o_m_i[sa.joint]);
+                let wb = sb.world_placement(&o_m_i[sb.joint]);
+                if (wa.translation - wb.translation).norm_squared() > reach * reach {
+                    continue;
+                }
+                (wa, wb)
+            };
+            // Mid phase: the enclosing capsules.
+            let (ha, hb) = (
+                wa.rotation * sa.capsule_half_axis,
+                wb.rotation * sb.capsule_half_axis,
+            );
+            let (pa, pb) = closest_points_segments(
+                wa.translation - ha,
+                wa.translation + ha,
+                wb.translation - hb,
+                wb.translation + hb,
+            );
+            if (pa - pb).norm() - sa.capsule_radius - sb.capsule_radius > self.margin {
                 continue;
             }
             if let Some((point, normal, gap)) = shape_contact(sa, &wa, sb, &wb, self.margin) {

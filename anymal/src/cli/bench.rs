@@ -26,6 +26,10 @@ pub struct BenchArgs {
     /// Threads (default: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Task whose environment is measured, with its embedded defaults (locomotion,
+    /// self-righting, stand-up); ignored with --policy, which brings its own.
+    #[arg(long, value_name = "TASK")]
+    pub task: Option<String>,
     /// Also write the results as JSON to FILE.
     #[arg(long, value_name = "FILE")]
     pub json: Option<std::path::PathBuf>,
@@ -134,7 +138,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     let _ = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build_global();
-    let mut config = Config::default();
+    let task = a.task.as_deref().map(super::parse_task).transpose()?;
+    let mut config = Config::for_task(task.unwrap_or_default());
     let mut policy = match &a.policy {
         Some(p) => {
             let src = super::run::resolve(p)?;
@@ -156,8 +161,8 @@ pub fn bench(a: BenchArgs) -> Result<()> {
     };
     let task = anymal::tasks::make(config.task, &config)?;
     println!(
-        "anymal bench: ANYmal C, physics dt {} s, {} physics steps per control step, {} threads, {} robots",
-        config.env.physics_dt, config.env.decimation, threads, a.envs
+        "anymal bench: ANYmal C, task {}, physics dt {} s, {} physics steps per control step, {} threads, {} robots",
+        config.task.name(), config.env.physics_dt, config.env.decimation, threads, a.envs
     );
     println!(
         "{:<9} {:>22} {:>22} {:>24} {:>24}",
@@ -201,7 +206,12 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         }));
     }
     if let Some(p) = a.json {
-        let v = serde_json::json!({ "threads": threads, "robots": a.envs, "results": results });
+        let v = serde_json::json!({
+            "task": config.task.name(),
+            "threads": threads,
+            "robots": a.envs,
+            "results": results,
+        });
         std::fs::write(&p, serde_json::to_string_pretty(&v)?)?;
     }
     Ok(())

@@ -159,11 +159,20 @@ pub fn parse_task(s: &str) -> Result<TaskKind> {
     })
 }
 
-/// Loads the configuration: defaults, then the file, then the command-line overrides.
-pub fn load_config(file: Option<&PathBuf>) -> Result<Config> {
+/// Loads the configuration: the embedded defaults of the task (`task`, else the file's, else
+/// locomotion), then the file; the command line overrides come after.
+pub fn load_config(file: Option<&PathBuf>, task: Option<TaskKind>) -> Result<Config> {
     match file {
-        Some(p) => Ok(Config::from_file(p)?),
-        None => Ok(Config::default()),
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("cannot read config file {}", p.display()))?;
+            Ok(Config::from_toml_for(
+                &text,
+                &p.display().to_string(),
+                task,
+            )?)
+        }
+        None => Ok(Config::for_task(task.unwrap_or_default())),
     }
 }
 

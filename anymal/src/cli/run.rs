@@ -110,10 +110,8 @@ pub fn train(a: TrainArgs) -> Result<()> {
         }
         (c, dir.clone(), true)
     } else {
-        let mut c = load_config(a.config.as_ref())?;
-        if let Some(t) = &a.task {
-            c.task = parse_task(t)?;
-        }
+        let task = a.task.as_deref().map(parse_task).transpose()?;
+        let mut c = load_config(a.config.as_ref(), task)?;
         if let Some(n) = a.envs {
             c.env.num_envs = n;
         }

@@ -1,0 +1,442 @@
+//! The recovery tasks of the seed: **self-righting** (from a random fall to the sitting
+//! configuration) and **standing up** (from sitting to the nominal stance). Both are this
+//! project's MDPs, written after the seed's Table 1 (observations) and Table 2 (cost
+//! formulas) and Lee, Hwangbo and Hutter 2019.
+//!
+//! Observation layouts (no base height anywhere; joint positions relative to the nominal
+//! stance, as in locomotion):
+//!
+//! | self-righting (90) | stand-up (93) | content |
+//! |---|---|---|
+//! | 0..3 | 0..3 | gravity direction in the base frame `e_g` |
+//! | — | 3..6 | base linear velocity, base frame |
+//! | 3..6 | 6..9 | base angular velocity, base frame |
+//! | 6..18 | 9..21 | joint positions minus the nominal stance |
+//! | 18..30 | 21..33 | joint velocities |
+//! | 30..54 | 33..57 | joint position errors `target − q` at t−1 and t−2 |
+//! | 54..78 | 57..81 | joint velocities at t−1 and t−2 |
+//! | 78..90 | 81..93 | previous action (target offsets / action scale) |
+//!
+//! Actions are offsets from the task's goal configuration: `target = goal + scale · a`
+//! (sitting for self-righting, the nominal stance for standing up).
+//!
+//! Costs (per second, times the control period; the regularizing ones times the curriculum
+//! factor), with the seed's formulas: height `c_h` (1 under 0.35 m; standing up only),
+//! joint position `c_jp = Σ d_φ(φ, φ̂)`, orientation `c_o = ‖(0,0,−1) − e_g‖`, torque `‖τ‖²`,
+//! joint speed `Σ max(|φ̇| − 12, 0)²`, body impulse (mean over the non-foot contacts), body
+//! slippage (mean squared slip over all contacts), self-collision (colliding pairs), action
+//! difference `‖a_t − a_{t−1}‖²`. For self-righting `c_jp` is weighted by how upright the
+//! base is (`max(0, −e_g,z)`): while the robot lies on its back or side the legs are free to
+//! swing, and the sitting configuration is asked for once the base is up.
+//!
+//! Episodes never terminate early (there is nothing to fall from); they end at the time
+//! limit. Success (see [`success_state`]) is a state held for `success.hold_s`.
+
+use crate::config::{FallOrientation, RecoveryCosts, SuccessConfig, TaskKind};
+use crate::costs;
+use crate::locomotion::write_proprioception;
+use crate::robot::{NJ, NLEGS, NOMINAL_JOINTS, SITTING_JOINTS};
+use crate::sim::SimError;
+use crate::task::{place_on_ground, Outcome, RobotState, Task, TaskCtx, Term, Terms};
+use rand::RngExt;
+use std::f64::consts::{PI, TAU};
+
+/// Observation width of the self-righting task.
+pub const SELF_RIGHTING_OBS_DIM: usize = 90;
+/// Observation width of the standing-up task.
+pub const STAND_UP_OBS_DIM: usize = 93;
+
+/// The reward terms of the self-righting task, in the order they are logged.
+pub const SELF_RIGHTING_TERMS: [Term; 8] = [
+    Term::Orientation,
+    Term::JointPosition,
+    Term::Torque,
+    Term::JointSpeed,
+    Term::BodyImpulse,
+    Term::BodySlippage,
+    Term::SelfCollision,
+    Term::ActionDifference,
+];
+
+/// The reward terms of the standing-up task, in the order they are logged.
+pub const STAND_UP_TERMS: [Term; 9] = [
+    Term::Height,
+    Term::Orientation,
+    Term::JointPosition,
+    Term::Torque,
+    Term::JointSpeed,
+    Term::BodyImpulse,
+    Term::BodySlippage,
+    Term::SelfCollision,
+    Term::ActionDifference,
+];
+
+/// Whether the robot is in the success state of a recovery task with goal configuration
+/// `goal`: tilt at most `max_tilt`, every joint within `max_joint_error` (angle distance) of
+/// its goal, all four feet touching the ground, and the base at least `min_height` high.
+pub fn success_state(r: &RobotState, goal: &[f64; NJ], s: &SuccessConfig) -> bool {
+    let kin = &r.sim.kin;
+    costs::tilt(kin.gravity_base) <= s.max_tilt
+        && r.sim.summary.foot_contact.iter().all(|c| *c)
+        && costs::max_joint_angle_distance(r.sim.joint_pos(), goal) <= s.max_joint_error
+        && kin.height >= s.min_height
+}
+
+/// The recovery costs of the step just taken, written into `terms`; returns their sum.
+/// `upright_gate` weights the joint-position cost by `max(0, −e_g,z)`.
+pub fn recovery_reward(
+    ctx: &TaskCtx,
+    r: &RobotState,
+    w: &RecoveryCosts,
+    goal: &[f64; NJ],
+    upright_gate: bool,
+    terms: &mut Terms,
+) -> f64 {
+    let dt = ctx.dt();
+    let kin = &r.sim.kin;
+    let s = &r.sim.summary;
+    let p = &r.proprio;
+    let gate = if upright_gate {
+        (-kin.gravity_base[2]).max(0.0)
+    } else {
+        1.0
+    };
+    let k = ctx.curriculum;
+    let values = [
+        (
+            Term::Height,
+            w.height * costs::low_height(kin.height, w.low_height),
+        ),
+        (
+            Term::Orientation,
+            w.orientation * costs::orientation(kin.gravity_base),
+        ),
+        (
+            Term::JointPosition,
+            w.joint_position * gate * costs::joint_angle_distance(r.sim.joint_pos(), goal),
+        ),
+        (Term::Torque, k * w.torque * s.torque_sq),
+        (
+            Term::JointSpeed,
+            k * w.joint_speed * costs::joint_speed_excess(r.sim.joint_vel(), w.joint_speed_limit),
+        ),
+        (Term::BodyImpulse, k * w.body_impulse * s.body_impulse_mean),
+        (
+            Term::BodySlippage,
+            k * w.body_slippage * s.contact_slip_sq_mean,
+        ),
+        (
+            Term::SelfCollision,
+            k * w.self_collision * costs::self_collision(s.self_collisions),
+        ),
+        (
+            Term::ActionDifference,
+            k * w.action_difference * costs::action_difference(&p.action, &p.prev_action),
+        ),
+    ];
+    let mut sum = 0.0;
+    for (t, v) in values {
+        terms[t] = -v * dt;
+        sum += terms[t];
+    }
+    sum
+}
+
+/// Judges a recovery step: never terminal; the reward, term sums, metrics and the success
+/// hold are updated.
+fn evaluate_recovery(
+    ctx: &TaskCtx,
+    r: &mut RobotState,
+    w: &RecoveryCosts,
+    goal: &[f64; NJ],
+    upright_gate: bool,
+    success: &SuccessConfig,
+) -> Outcome {
+    let mut terms = Terms::default();
+    let reward = recovery_reward(ctx, r, w, goal, upright_gate, &mut terms);
+    r.term_sums.add(&terms);
+    let command = r.command;
+    r.episode.record(&r.sim, command, reward);
+    let dt = ctx.dt();
+    let now = success_state(r, goal, success);
+    r.episode.last = crate::task::EndState {
+        tilt: costs::tilt(r.sim.kin.gravity_base),
+        max_joint_error: costs::max_joint_angle_distance(r.sim.joint_pos(), goal),
+        feet_down: feet_down(r) as u8,
+        height: r.sim.kin.height,
+    };
+    let hold = (success.hold_s / dt).round() as u64;
+    let step = r.steps - 1;
+    r.hold.update(now, step, hold, dt, &mut r.episode);
+    Outcome {
+        reward,
+        terminated: false,
+    }
+}
+
+/// Quaternion `(x, y, z, w)` of a uniformly random rotation (Shoemake's method).
+fn random_quaternion(r: &mut RobotState) -> [f64; 4] {
+    let u1: f64 = r.rng.random();
+    let u2: f64 = r.rng.random();
+    let u3: f64 = r.rng.random();
+    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
+    [
+        a * (TAU * u2).sin(),
+        a * (TAU * u2).cos(),
+        b * (TAU * u3).sin(),
+        b * (TAU * u3).cos(),
+    ]
+}
+
+/// Quaternion `(x, y, z, w)` of `R_z(yaw) R_y(pitch) R_x(roll)`.
+pub fn quaternion_rpy(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
+    let (sr, cr) = (0.5 * roll).sin_cos();
+    let (sp, cp) = (0.5 * pitch).sin_cos();
+    let (sy, cy) = (0.5 * yaw).sin_cos();
+    [
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+        cr * cp * cy + sr * sp * sy,
+    ]
+}
+
+/// Whether a settled state counts as fallen: the base tilted by more than 0.5 rad, or the
+/// base, a hip or a thigh touching the ground.
+pub fn is_fallen(r: &RobotState) -> bool {
+    let s = &r.sim.summary;
+    costs::tilt(r.sim.kin.gravity_base) > 0.5 || s.base_contact || s.thigh_contact
+}
+
+/// Puts the robot in a random fallen state: a uniformly random base orientation (upside
+/// down and on its side included), random joint angles (HAA within its limits, HFE and KFE
+/// in `±hfe_range`, `±kfe_range`), dropped from `drop_height` above its lowest point while the
+/// drives hold those angles, and simulated until it rests (at most `settle_s`). Samples that
+/// end upright on their feet, or whose simulation fails, are drawn again.
+pub fn sample_fall(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
+    let cfg = &ctx.config.self_righting;
+    let shared = &ctx.shared;
+    let model = &shared.robot.model;
+    let dt = ctx.dt();
+    let max_steps = (cfg.settle_s / dt).ceil().max(1.0) as usize;
+    let min_steps = ((0.3 / dt).ceil() as usize).min(max_steps);
+    let mut last_error = None;
+    for _attempt in 0..16 {
+        let quat = match cfg.orientation {
+            FallOrientation::Random => random_quaternion(r),
+            FallOrientation::Back => {
+                let yaw = r.rng.random_range(-PI..PI);
+                let (roll, pitch) = (PI + r.noise(0.2), r.noise(0.2));
+                quaternion_rpy(roll, pitch, yaw)
+            }
+            FallOrientation::Side => {
+                let yaw = r.rng.random_range(-PI..PI);
+                let side = if r.rng.random::<bool>() { 0.5 } else { -0.5 };
+                let (roll, pitch) = (side * PI + r.noise(0.2), r.noise(0.2));
+                quaternion_rpy(roll, pitch, yaw)
+            }
+        };
+        let mut joints = [0.0; NJ];
+        for (j, x) in joints.iter_mut().enumerate() {
+            *x = match j % 3 {
+                0 => {
+                    let iq = 7 + j;
+                    let lo = model.lower_position_limit()[iq] + 0.05;
+                    let hi = model.upper_position_limit()[iq] - 0.05;
+                    r.rng.random_range(lo..hi)
+                }
+                1 => r.noise(cfg.hfe_range),
+                _ => r.noise(cfg.kfe_range),
+            };
+        }
+        let mut q = [0.0; 19];
+        q[3..7].copy_from_slice(&quat);
+        q[7..].copy_from_slice(&joints);
+        let v = [0.0; 18];
+        r.sim.reset(shared, &q, &v)?;
+        let drop = if cfg.drop_height[1] > cfg.drop_height[0] {
+            r.rng.random_range(cfg.drop_height[0]..cfg.drop_height[1])
+        } else {
+            cfg.drop_height[0]
+        };
+        q[2] = -r.sim.lowest_point(shared) + 0.002 + drop;
+        r.sim.reset(shared, &q, &v)?;
+        let mut settled = true;
+        for k in 0..max_steps {
+            match r.sim.control_step(shared, &joints) {
+                Ok(()) if r.sim.is_finite() => {}
+                Ok(()) => {
+                    settled = false;
+                    break;
+                }
+                Err(e) => {
+                    last_error = Some(e);
+                    settled = false;
+                    break;
+                }
+            }
+            let kin = &r.sim.kin;
+            let lin = kin.lin_vel_base.iter().map(|x| x * x).sum::<f64>().sqrt();
+            let ang = kin.ang_vel_base.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if k + 1 >= min_steps && lin < 0.1 && ang < 0.5 {
+                break;
+            }
+        }
+        if !settled || !is_fallen(r) || success_state(r, &SITTING_JOINTS, &cfg.success) {
+            continue;
+        }
+        r.command = [0.0; 3];
+        r.command_timer = u64::MAX;
+        r.start_episode();
+        return Ok(());
+    }
+    match last_error {
+        Some(e) => Err(e),
+        None => {
+            // Sixteen draws that all landed upright: start from the last one anyway.
+            r.command = [0.0; 3];
+            r.command_timer = u64::MAX;
+            r.start_episode();
+            Ok(())
+        }
+    }
+}
+
+/// Puts the robot in a perturbed sitting start: sitting joint angles plus uniform noise in
+/// `±joint_noise` (HAA kept within its limits), roll and pitch in `±tilt`, a random yaw, base
+/// velocities in `±velocity`, the lowest foot just above the ground.
+pub fn sample_sitting(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
+    let cfg = &ctx.config.stand_up;
+    let shared = &ctx.shared;
+    let model = &shared.robot.model;
+    let mut joints = SITTING_JOINTS;
+    for (j, x) in joints.iter_mut().enumerate() {
+        *x += r.noise(cfg.joint_noise);
+        if j % 3 == 0 {
+            let iq = 7 + j;
+            *x = x.clamp(
+                model.lower_position_limit()[iq],
+                model.upper_position_limit()[iq],
+            );
+        }
+    }
+    let roll = r.noise(cfg.tilt);
+    let pitch = r.noise(cfg.tilt);
+    let yaw = r.rng.random_range(-PI..PI);
+    let mut vel = [0.0; 6];
+    for x in vel.iter_mut() {
+        *x = r.noise(cfg.velocity);
+    }
+    place_on_ground(shared, &mut r.sim, [0.0, 0.0], yaw, &joints, vel, 0.002)?;
+    // Tilt the placed robot (about its base) and lift it so that its lowest point, feet or
+    // not, is just above the ground.
+    let mut q: [f64; 19] = r.sim.q.as_slice().try_into().expect("nq 19");
+    q[3..7].copy_from_slice(&quaternion_rpy(roll, pitch, yaw));
+    let v: [f64; 18] = r.sim.v.as_slice().try_into().expect("nv 18");
+    r.sim.reset(shared, &q, &v)?;
+    q[2] += -r.sim.lowest_point(shared) + 0.002;
+    r.sim.reset(shared, &q, &v)?;
+    r.command = [0.0; 3];
+    r.command_timer = u64::MAX;
+    r.start_episode();
+    Ok(())
+}
+
+/// The self-righting task.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SelfRighting;
+
+impl Task for SelfRighting {
+    fn kind(&self) -> TaskKind {
+        TaskKind::SelfRighting
+    }
+
+    fn obs_dim(&self) -> usize {
+        SELF_RIGHTING_OBS_DIM
+    }
+
+    fn terms(&self) -> &'static [Term] {
+        &SELF_RIGHTING_TERMS
+    }
+
+    fn action_reference(&self) -> &'static [f64; NJ] {
+        &SITTING_JOINTS
+    }
+
+    fn reset(&self, ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
+        sample_fall(ctx, r)
+    }
+
+    fn observe(&self, ctx: &TaskCtx, r: &mut RobotState, noisy: bool, out: &mut [f32]) {
+        let mut k = 0;
+        write_proprioception(ctx, r, noisy, false, out, &mut k);
+        debug_assert_eq!(k, SELF_RIGHTING_OBS_DIM);
+    }
+
+    fn terminated(&self, _ctx: &TaskCtx, _r: &RobotState) -> bool {
+        false
+    }
+
+    fn reward(&self, ctx: &TaskCtx, r: &RobotState, _terminated: bool, terms: &mut Terms) -> f64 {
+        let c = &ctx.config.self_righting;
+        recovery_reward(ctx, r, &c.costs, &SITTING_JOINTS, true, terms)
+    }
+
+    fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
+        let c = &ctx.config.self_righting;
+        evaluate_recovery(ctx, r, &c.costs, &SITTING_JOINTS, true, &c.success)
+    }
+}
+
+/// The standing-up task.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct StandUp;
+
+impl Task for StandUp {
+    fn kind(&self) -> TaskKind {
+        TaskKind::StandUp
+    }
+
+    fn obs_dim(&self) -> usize {
+        STAND_UP_OBS_DIM
+    }
+
+    fn terms(&self) -> &'static [Term] {
+        &STAND_UP_TERMS
+    }
+
+    fn action_reference(&self) -> &'static [f64; NJ] {
+        &NOMINAL_JOINTS
+    }
+
+    fn reset(&self, ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
+        sample_sitting(ctx, r)
+    }
+
+    fn observe(&self, ctx: &TaskCtx, r: &mut RobotState, noisy: bool, out: &mut [f32]) {
+        let mut k = 0;
+        write_proprioception(ctx, r, noisy, true, out, &mut k);
+        debug_assert_eq!(k, STAND_UP_OBS_DIM);
+    }
+
+    fn terminated(&self, _ctx: &TaskCtx, _r: &RobotState) -> bool {
+        false
+    }
+
+    fn reward(&self, ctx: &TaskCtx, r: &RobotState, _terminated: bool, terms: &mut Terms) -> f64 {
+        let c = &ctx.config.stand_up;
+        recovery_reward(ctx, r, &c.costs, &NOMINAL_JOINTS, false, terms)
+    }
+
+    fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
+        let c = &ctx.config.stand_up;
+        evaluate_recovery(ctx, r, &c.costs, &NOMINAL_JOINTS, false, &c.success)
+    }
+}
+
+/// Feet on the ground (a helper for tests and evaluation).
+pub fn feet_down(r: &RobotState) -> usize {
+    (0..NLEGS)
+        .filter(|&l| r.sim.summary.foot_contact[l])
+        .count()
+}
