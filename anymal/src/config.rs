@@ -433,7 +433,7 @@ impl Default for SelfRightingConfig {
 pub struct StandUpConfig {
     /// Joint angles of the start: sitting plus uniform noise in `±joint_noise` (rad).
     pub joint_noise: f64,
-    /// Roll and pitch of the start, uniform in `±tilt` (rad).
+    /// Roll and pitch rates given to the settled start, uniform in `±tilt` (rad/s).
     pub tilt: f64,
     /// Base velocity of the start, uniform in `±velocity` per component (m/s, rad/s).
     pub velocity: f64,
@@ -447,7 +447,7 @@ impl Default for StandUpConfig {
     fn default() -> Self {
         Self {
             joint_noise: 0.15,
-            tilt: 0.15,
+            tilt: 0.3,
             velocity: 0.1,
             success: SuccessConfig {
                 max_tilt: 0.25,

@@ -303,8 +303,10 @@ pub fn sample_fall(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
 }
 
 /// Puts the robot in a perturbed sitting start: sitting joint angles plus uniform noise in
-/// `±joint_noise` (HAA kept within its limits), roll and pitch in `±tilt`, a random yaw, base
-/// velocities in `±velocity`, the lowest foot just above the ground.
+/// `±joint_noise` (HAA kept within its limits), a random yaw, placed with its lowest point
+/// just above the ground and settled for 0.3 s while the drives hold those angles (so all four
+/// feet come down, the base tilting as the perturbed legs make it), then given roll and pitch
+/// rates and a base velocity in `±tilt` rad/s and `±velocity` m/s.
 pub fn sample_sitting(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
     let cfg = &ctx.config.stand_up;
     let shared = &ctx.shared;
@@ -320,22 +322,26 @@ pub fn sample_sitting(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError>
             );
         }
     }
-    let roll = r.noise(cfg.tilt);
-    let pitch = r.noise(cfg.tilt);
     let yaw = r.rng.random_range(-PI..PI);
-    let mut vel = [0.0; 6];
-    for x in vel.iter_mut() {
-        *x = r.noise(cfg.velocity);
-    }
-    place_on_ground(shared, &mut r.sim, [0.0, 0.0], yaw, &joints, vel, 0.002)?;
-    // Tilt the placed robot (about its base) and lift it so that its lowest point, feet or
-    // not, is just above the ground.
+    place_on_ground(shared, &mut r.sim, [0.0, 0.0], yaw, &joints, [0.0; 6], 0.0)?;
     let mut q: [f64; 19] = r.sim.q.as_slice().try_into().expect("nq 19");
-    q[3..7].copy_from_slice(&quaternion_rpy(roll, pitch, yaw));
-    let v: [f64; 18] = r.sim.v.as_slice().try_into().expect("nv 18");
-    r.sim.reset(shared, &q, &v)?;
     q[2] += -r.sim.lowest_point(shared) + 0.002;
+    r.sim.reset(shared, &q, &[0.0; 18])?;
+    let settle = (0.3 / ctx.dt()).round().max(1.0) as usize;
+    for _ in 0..settle {
+        r.sim.control_step(shared, &joints)?;
+    }
+    let mut v: [f64; 18] = r.sim.v.as_slice().try_into().expect("nv 18");
+    for k in 0..3 {
+        v[k] += r.noise(cfg.velocity);
+    }
+    v[3] += r.noise(cfg.tilt);
+    v[4] += r.noise(cfg.tilt);
+    let q: [f64; 19] = r.sim.q.as_slice().try_into().expect("nq 19");
+    let summary = r.sim.summary;
     r.sim.reset(shared, &q, &v)?;
+    // Keep the contact state of the settled robot for the first observation's bookkeeping.
+    r.sim.summary = summary;
     r.command = [0.0; 3];
     r.command_timer = u64::MAX;
     r.start_episode();

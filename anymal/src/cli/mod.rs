@@ -73,8 +73,16 @@ pub struct TrainArgs {
 /// Options of `play`.
 #[derive(Debug, clap::Args)]
 pub struct PlayArgs {
-    /// A run directory or a checkpoint / exported policy file.
-    pub source: PathBuf,
+    /// A run directory or a checkpoint / exported policy file (default: the shipped policy of
+    /// --task, from the repository's policies/).
+    pub source: Option<PathBuf>,
+    /// Task of the shipped policy to play when no source is given (locomotion, high-speed,
+    /// self-righting, stand-up); with a source, checked against the source's task.
+    #[arg(long, value_name = "TASK")]
+    pub task: Option<String>,
+    /// Self-righting only: how the robot falls (random, back or side).
+    #[arg(long, value_name = "random|back|side")]
+    pub fall: Option<String>,
     /// Fixed velocity command `vx,vy,yaw` (default: sampled as in training).
     #[arg(long, value_name = "VX,VY,YAW", allow_hyphen_values = true)]
     pub command: Option<String>,
@@ -92,8 +100,13 @@ pub struct PlayArgs {
 /// Options of `eval`.
 #[derive(Debug, clap::Args)]
 pub struct EvalArgs {
-    /// A run directory or a checkpoint / exported policy file.
-    pub source: PathBuf,
+    /// A run directory or a checkpoint / exported policy file (default: the shipped policy of
+    /// --task, from the repository's policies/).
+    pub source: Option<PathBuf>,
+    /// Task of the shipped policy to evaluate when no source is given (locomotion, high-speed,
+    /// self-righting, stand-up); with a source, checked against the source's task.
+    #[arg(long, value_name = "TASK")]
+    pub task: Option<String>,
     /// Number of episodes.
     #[arg(long, default_value_t = 100)]
     pub episodes: usize,
@@ -103,7 +116,8 @@ pub struct EvalArgs {
     /// Fixed velocity command `vx,vy,yaw` for every episode (default: sampled).
     #[arg(long, value_name = "VX,VY,YAW", allow_hyphen_values = true)]
     pub command: Option<String>,
-    /// Where to write the JSON report (default: RUN_DIR/eval.json).
+    /// Where to write the JSON report (default: RUN_DIR/eval.json; eval-TASK.json for a
+    /// shipped policy).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
     /// Seed of the episodes.

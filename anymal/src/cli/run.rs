@@ -264,6 +264,48 @@ pub struct Source {
     pub policy_file: PathBuf,
     /// The run's configuration.
     pub config: Config,
+    /// The name of the shipped policy, if it is one.
+    pub shipped: Option<String>,
+}
+
+/// Resolves the policy to play or evaluate: `source` (a run directory or file) or, without
+/// one, the shipped policy named by `task` (default locomotion). With both, the source must be
+/// of that task.
+pub fn resolve_or_shipped(source: Option<&Path>, task: Option<&str>) -> Result<Source> {
+    match source {
+        Some(p) => {
+            let src = resolve(p)?;
+            if let Some(t) = task {
+                let want = if t == "high-speed" {
+                    anymal::config::TaskKind::Locomotion
+                } else {
+                    parse_task(t)?
+                };
+                if src.config.task != want {
+                    bail!(
+                        "{} is a `{}` policy, not `{t}`",
+                        src.policy_file.display(),
+                        src.config.task.name()
+                    );
+                }
+            }
+            Ok(src)
+        }
+        None => {
+            let name = task.unwrap_or("locomotion");
+            if name != "high-speed" {
+                parse_task(name)?;
+            }
+            let dir = anymal::shipped::policies_dir();
+            let s = anymal::shipped::load(&dir, name)?;
+            Ok(Source {
+                run_dir: PathBuf::from("."),
+                policy_file: s.policy_file,
+                config: s.config,
+                shipped: Some(s.entry.name),
+            })
+        }
+    }
 }
 
 /// Resolves `RUN_DIR|CHECKPOINT`.
@@ -299,6 +341,7 @@ pub fn resolve(source: &Path) -> Result<Source> {
             run_dir: source.to_path_buf(),
             policy_file,
             config,
+            shipped: None,
         });
     }
     // A file: the configuration is in the run directory above it, or in the export sidecar.
@@ -314,8 +357,19 @@ pub fn resolve(source: &Path) -> Result<Source> {
                 run_dir,
                 policy_file: source.to_path_buf(),
                 config,
+                shipped: None,
             });
         }
+    }
+    // A shipped policy file: its configuration sits beside it (NAME.toml).
+    let beside = source.with_extension("toml");
+    if beside.is_file() {
+        return Ok(Source {
+            run_dir: source.parent().unwrap_or(Path::new(".")).to_path_buf(),
+            policy_file: source.to_path_buf(),
+            config: Config::from_file(&beside)?,
+            shipped: None,
+        });
     }
     for dir in source.ancestors().skip(1).take(2) {
         let p = dir.join(RUN_CONFIG);
@@ -324,6 +378,7 @@ pub fn resolve(source: &Path) -> Result<Source> {
                 run_dir: dir.to_path_buf(),
                 policy_file: source.to_path_buf(),
                 config: Config::from_file(&p)?,
+                shipped: None,
             });
         }
     }
@@ -352,7 +407,18 @@ pub fn load_policy(src: &Source) -> Result<(Policy, Arc<dyn Task>)> {
 
 /// `anymal play`.
 pub fn play(a: PlayArgs) -> Result<()> {
-    let src = resolve(&a.source)?;
+    let mut src = resolve_or_shipped(a.source.as_deref(), a.task.as_deref())?;
+    if let Some(f) = &a.fall {
+        if src.config.task != anymal::config::TaskKind::SelfRighting {
+            bail!("--fall applies to self-righting policies only");
+        }
+        src.config.self_righting.orientation = match f.as_str() {
+            "random" => anymal::config::FallOrientation::Random,
+            "back" => anymal::config::FallOrientation::Back,
+            "side" => anymal::config::FallOrientation::Side,
+            other => bail!("--fall: expected random, back or side, got `{other}`"),
+        };
+    }
     let command = a.command.as_deref().map(parse_command).transpose()?;
     if !(a.seconds.is_finite() && a.seconds > 0.0) {
         bail!("--seconds: expected a positive duration, got {}", a.seconds);
@@ -369,7 +435,17 @@ pub fn play(a: PlayArgs) -> Result<()> {
             seed: a.seed,
             fps: 50.0,
         },
-        &mut |_| name.to_string(),
+        &mut |env| {
+            let r = &env.robots()[0];
+            match r.episode.success {
+                Some(true) => format!(
+                    "{name}: goal reached at {:.2} s",
+                    r.episode.success_time.unwrap_or(0.0)
+                ),
+                Some(false) => format!("{name}: t = {:.2} s", r.steps as f64 * env.ctx().dt()),
+                None => name.to_string(),
+            }
+        },
     )?;
     println!(
         "{:.2} s simulated{}; mean velocity vx {:.2} m/s, vy {:.2} m/s, yaw {:.2} rad/s; distance {:.2} m",
@@ -389,7 +465,7 @@ pub fn play(a: PlayArgs) -> Result<()> {
 
 /// `anymal eval`.
 pub fn eval(a: EvalArgs) -> Result<()> {
-    let mut src = resolve(&a.source)?;
+    let mut src = resolve_or_shipped(a.source.as_deref(), a.task.as_deref())?;
     if let Some(p) = &a.config {
         // Overrides for evaluation only: merge the file over the run's configuration.
         let base = toml::Value::try_from(&src.config)?;
@@ -417,7 +493,10 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     })?;
     print!("{}", report.table());
     println!("({:.1} s)", start.elapsed().as_secs_f64());
-    let json = a.json.unwrap_or_else(|| src.run_dir.join("eval.json"));
+    let json = a.json.unwrap_or_else(|| match &src.shipped {
+        Some(name) => PathBuf::from(format!("eval-{name}.json")),
+        None => src.run_dir.join("eval.json"),
+    });
     anymal_write(&json, serde_json::to_string_pretty(&report)?.as_bytes())?;
     println!("report written to {}", json.display());
     Ok(())

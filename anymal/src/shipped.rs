@@ -1,0 +1,180 @@
+//! The trained policies that ship in the repository (`policies/`): a manifest
+//! (`policies/manifest.toml`) lists each policy with the command and commit that trained it and
+//! its evaluation figures; each policy is a policy file (`NAME.safetensors`, the `rl` crate's
+//! policy format: actor, action distribution, observation normalization) beside the full
+//! configuration it was trained with (`NAME.toml`), so it is played and evaluated with its own
+//! drive model, observation and action definitions whatever today's defaults are.
+//!
+//! The directory is `$ANYMAL_POLICIES` if set, else the repository's `policies/` (found from
+//! this crate's source directory at build time), else `./policies`.
+
+use crate::config::{Config, ConfigError, TaskKind};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// Why a shipped policy cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ShippedError {
+    /// The manifest cannot be read or parsed.
+    #[error("shipped-policy manifest {path}: {detail}")]
+    Manifest {
+        /// The manifest file.
+        path: String,
+        /// What is wrong.
+        detail: String,
+    },
+    /// No policy of that name is listed.
+    #[error("no shipped policy `{name}` in {path} (shipped: {available})")]
+    Unknown {
+        /// The requested name.
+        name: String,
+        /// The manifest file.
+        path: String,
+        /// The names it lists.
+        available: String,
+    },
+    /// A file of a listed policy is missing.
+    #[error("shipped policy `{name}`: {path} does not exist")]
+    Missing {
+        /// The policy.
+        name: String,
+        /// The missing file.
+        path: String,
+    },
+    /// The policy's configuration is of another task than the manifest says.
+    #[error("shipped policy `{name}`: {path} configures task `{found}`, but the manifest lists it as `{expected}`")]
+    WrongTask {
+        /// The policy.
+        name: String,
+        /// Its configuration file.
+        path: String,
+        /// The task in the file.
+        found: String,
+        /// The task in the manifest.
+        expected: String,
+    },
+    /// The policy's configuration file is invalid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+}
+
+/// One entry of the manifest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ManifestEntry {
+    /// The policy's name (`locomotion`, `high-speed`, `self-righting`, `stand-up`).
+    pub name: String,
+    /// Its task.
+    pub task: TaskKind,
+    /// The policy file, relative to the manifest.
+    pub file: String,
+    /// The full training configuration, relative to the manifest.
+    pub config: String,
+    /// The exact command that trained it.
+    pub command: String,
+    /// The commit of this repository it was trained at.
+    pub commit: String,
+    /// Training iterations.
+    pub iterations: u64,
+    /// Environment steps of the training.
+    pub env_steps: u64,
+    /// Wall-clock minutes of the training, and on how many threads.
+    pub wall_minutes: f64,
+    /// Threads of the training.
+    pub threads: usize,
+    /// The evaluation command.
+    pub eval_command: String,
+    /// The evaluation's figures (name to value), as `eval` printed them.
+    pub eval: toml::Table,
+}
+
+/// The manifest.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Manifest {
+    /// The policies.
+    pub policy: Vec<ManifestEntry>,
+}
+
+/// A shipped policy resolved to its files and configuration.
+#[derive(Clone, Debug)]
+pub struct Shipped {
+    /// Its manifest entry.
+    pub entry: ManifestEntry,
+    /// The policy file.
+    pub policy_file: PathBuf,
+    /// The configuration it was trained with.
+    pub config: Config,
+}
+
+/// The directory of the shipped policies (see the module documentation).
+pub fn policies_dir() -> PathBuf {
+    if let Some(d) = std::env::var_os("ANYMAL_POLICIES") {
+        return PathBuf::from(d);
+    }
+    let repo = Path::new(env!("CARGO_MANIFEST_DIR")).join("../policies");
+    if repo.is_dir() {
+        return repo;
+    }
+    PathBuf::from("policies")
+}
+
+/// Reads the manifest of `dir`.
+pub fn read_manifest(dir: &Path) -> Result<Manifest, ShippedError> {
+    let path = dir.join("manifest.toml");
+    let err = |detail: String| ShippedError::Manifest {
+        path: path.display().to_string(),
+        detail,
+    };
+    let text = std::fs::read_to_string(&path).map_err(|e| err(e.to_string()))?;
+    toml::from_str(&text).map_err(|e| err(e.to_string().trim().replace('\n', " ")))
+}
+
+/// The shipped policy `name` of `dir`, with its files checked and its configuration read.
+pub fn load(dir: &Path, name: &str) -> Result<Shipped, ShippedError> {
+    let manifest = read_manifest(dir)?;
+    let entry = manifest
+        .policy
+        .iter()
+        .find(|e| e.name == name)
+        .cloned()
+        .ok_or_else(|| ShippedError::Unknown {
+            name: name.to_string(),
+            path: dir.join("manifest.toml").display().to_string(),
+            available: manifest
+                .policy
+                .iter()
+                .map(|e| e.name.as_str())
+                .collect::<Vec<_>>()
+                .join(", "),
+        })?;
+    resolve_entry(dir, entry)
+}
+
+/// Checks the files of `entry` (relative to `dir`) and reads its configuration.
+pub fn resolve_entry(dir: &Path, entry: ManifestEntry) -> Result<Shipped, ShippedError> {
+    let policy_file = dir.join(&entry.file);
+    let config_file = dir.join(&entry.config);
+    for f in [&policy_file, &config_file] {
+        if !f.is_file() {
+            return Err(ShippedError::Missing {
+                name: entry.name.clone(),
+                path: f.display().to_string(),
+            });
+        }
+    }
+    let config = Config::from_file(&config_file)?;
+    if config.task != entry.task {
+        return Err(ShippedError::WrongTask {
+            name: entry.name.clone(),
+            path: config_file.display().to_string(),
+            found: config.task.name().to_string(),
+            expected: entry.task.name().to_string(),
+        });
+    }
+    Ok(Shipped {
+        entry,
+        policy_file,
+        config,
+    })
+}

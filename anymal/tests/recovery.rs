@@ -1,0 +1,337 @@
+//! The recovery tasks (self-righting, standing up): observation layouts against the seed's
+//! Table 1, each cost term against a value computed by hand from the simulator's state,
+//! fallen starts really fallen, sitting starts on four feet, success confirmed by a hold, and
+//! episodes of every task ending at their time limit.
+
+#![allow(clippy::needless_range_loop)]
+
+use anymal::config::{Config, TaskKind};
+use anymal::costs;
+use anymal::env::AnymalEnv;
+use anymal::recovery::{
+    is_fallen, recovery_reward, SELF_RIGHTING_OBS_DIM, SELF_RIGHTING_TERMS, STAND_UP_OBS_DIM,
+    STAND_UP_TERMS,
+};
+use anymal::robot::{NOMINAL_JOINTS, SITTING_JOINTS};
+use anymal::task::{EpisodeMetrics, Hold, Term, Terms};
+use rl::env::{StepBuffers, VecEnv};
+
+fn env(kind: TaskKind, n: usize) -> AnymalEnv {
+    let mut c = Config::for_task(kind);
+    c.env.num_envs = n;
+    let task = anymal::tasks::make(kind, &c).unwrap();
+    AnymalEnv::new(c, task, false).unwrap()
+}
+
+struct Bufs {
+    obs: Vec<f32>,
+    final_obs: Vec<f32>,
+    rewards: Vec<f32>,
+    term: Vec<bool>,
+    trunc: Vec<bool>,
+}
+
+impl Bufs {
+    fn new(n: usize, od: usize) -> Self {
+        Self {
+            obs: vec![0.0; n * od],
+            final_obs: vec![0.0; n * od],
+            rewards: vec![0.0; n],
+            term: vec![false; n],
+            trunc: vec![false; n],
+        }
+    }
+    fn step(&mut self, env: &mut AnymalEnv, actions: &[f32]) {
+        env.step(
+            actions,
+            StepBuffers {
+                obs: &mut self.obs,
+                rewards: &mut self.rewards,
+                terminated: &mut self.term,
+                truncated: &mut self.trunc,
+                final_obs: &mut self.final_obs,
+            },
+        );
+    }
+}
+
+/// Checks the Table 1 blocks of an observation starting at `k0`: gravity, (linear velocity),
+/// angular velocity, joint positions (minus the nominal stance), joint velocities, the two
+/// histories and the previous action.
+fn check_layout(e: &AnymalEnv, o: &[f32], i: usize, with_lin_vel: bool) {
+    let r = &e.robots()[i];
+    let close = |a: f32, b: f64, what: &str| {
+        assert!((a as f64 - b).abs() < 1e-5, "{what}: {a} vs {b}");
+    };
+    let mut k = 0;
+    for c in 0..3 {
+        close(o[k + c], r.sim.kin.gravity_base[c], "gravity");
+    }
+    k += 3;
+    if with_lin_vel {
+        for c in 0..3 {
+            close(o[k + c], r.sim.kin.lin_vel_base[c], "linear velocity");
+        }
+        k += 3;
+    }
+    for c in 0..3 {
+        close(o[k + c], r.sim.kin.ang_vel_base[c], "angular velocity");
+    }
+    k += 3;
+    for j in 0..12 {
+        close(o[k + j], r.sim.q[7 + j] - NOMINAL_JOINTS[j], "joint position");
+        close(o[k + 12 + j], r.sim.v[6 + j], "joint velocity");
+    }
+    k += 24;
+    let p = &r.proprio;
+    for h in 0..2 {
+        for j in 0..12 {
+            close(o[k + 12 * h + j], p.hist_err[h][j], "joint error history");
+            close(o[k + 24 + 12 * h + j], p.hist_vel[h][j], "joint velocity history");
+        }
+    }
+    k += 48;
+    for j in 0..12 {
+        close(o[k + j], p.action[j], "previous action");
+    }
+    assert_eq!(k + 12, o.len());
+}
+
+#[test]
+fn observation_layouts_follow_table_1() {
+    for (kind, od, lin) in [
+        (TaskKind::SelfRighting, SELF_RIGHTING_OBS_DIM, false),
+        (TaskKind::StandUp, STAND_UP_OBS_DIM, true),
+    ] {
+        let n = 3;
+        let mut e = env(kind, n);
+        assert_eq!(e.obs_dim(), od, "{kind:?}");
+        let mut b = Bufs::new(n, od);
+        e.reset(11, &mut b.obs);
+        for i in 0..n {
+            check_layout(&e, &b.obs[i * od..(i + 1) * od], i, lin);
+        }
+        let a: Vec<f32> = (0..n * 12).map(|k| 0.1 * (k % 5) as f32 - 0.2).collect();
+        for _ in 0..3 {
+            b.step(&mut e, &a);
+        }
+        for i in 0..n {
+            check_layout(&e, &b.obs[i * od..(i + 1) * od], i, lin);
+            // The previous action is the clipped action just taken.
+            let o = &b.obs[i * od..(i + 1) * od];
+            assert_eq!(&o[od - 12..], &a[i * 12..(i + 1) * 12]);
+        }
+    }
+}
+
+#[test]
+fn each_cost_term_matches_its_formula() {
+    for (kind, goal, terms, gated) in [
+        (
+            TaskKind::SelfRighting,
+            SITTING_JOINTS,
+            &SELF_RIGHTING_TERMS[..],
+            true,
+        ),
+        (TaskKind::StandUp, NOMINAL_JOINTS, &STAND_UP_TERMS[..], false),
+    ] {
+        let mut e = env(kind, 2);
+        let mut b = Bufs::new(2, e.obs_dim());
+        e.reset(5, &mut b.obs);
+        let a: Vec<f32> = (0..24).map(|k| ((k * 7) % 11) as f32 * 0.2 - 1.0).collect();
+        let minus: Vec<f32> = a.iter().map(|x| -x).collect();
+        for _ in 0..2 {
+            b.step(&mut e, &a);
+            b.step(&mut e, &minus);
+        }
+        e.set_curriculum(0.4);
+        let ctx = e.ctx();
+        let w = match kind {
+            TaskKind::SelfRighting => ctx.config.self_righting.costs.clone(),
+            _ => ctx.config.stand_up.costs.clone(),
+        };
+        let r = &e.robots()[0];
+        let mut t = Terms::default();
+        let total = recovery_reward(ctx, r, &w, &goal, gated, &mut t);
+        let dt = ctx.dt();
+        let (k, s, kin) = (0.4, &r.sim.summary, &r.sim.kin);
+        // By hand, from the simulator's state.
+        let g = kin.gravity_base;
+        let c_o = (g[0] * g[0] + g[1] * g[1] + (g[2] + 1.0) * (g[2] + 1.0)).sqrt();
+        let mut c_jp = 0.0;
+        for j in 0..12 {
+            let d = (r.sim.q[7 + j] - goal[j]).rem_euclid(std::f64::consts::TAU);
+            c_jp += d.min(std::f64::consts::TAU - d);
+        }
+        let gate = if gated { (-g[2]).max(0.0) } else { 1.0 };
+        let mut c_js = 0.0;
+        for j in 0..12 {
+            let x = (r.sim.v[6 + j].abs() - 12.0).max(0.0);
+            c_js += x * x;
+        }
+        let mut c_ad = 0.0;
+        for j in 0..12 {
+            c_ad += (r.proprio.action[j] - r.proprio.prev_action[j]).powi(2);
+        }
+        let c_h = if kin.height < 0.35 { 1.0 } else { 0.0 };
+        let want = [
+            (Term::Height, w.height * c_h),
+            (Term::Orientation, w.orientation * c_o),
+            (Term::JointPosition, w.joint_position * gate * c_jp),
+            (Term::Torque, k * w.torque * s.torque_sq),
+            (Term::JointSpeed, k * w.joint_speed * c_js),
+            (Term::BodyImpulse, k * w.body_impulse * s.body_impulse_mean),
+            (
+                Term::BodySlippage,
+                k * w.body_slippage * s.contact_slip_sq_mean,
+            ),
+            (
+                Term::SelfCollision,
+                k * w.self_collision * s.self_collisions as f64,
+            ),
+            (Term::ActionDifference, k * w.action_difference * c_ad),
+        ];
+        let mut sum = 0.0;
+        for (term, v) in want {
+            let got = t[term];
+            assert!(
+                (got + v * dt).abs() <= 1e-12 * (1.0 + v.abs()),
+                "{kind:?} {}: {got} vs {}",
+                term.name(),
+                -v * dt
+            );
+            if terms.contains(&term) {
+                sum += got;
+            } else {
+                assert_eq!(got, 0.0, "{kind:?} does not use {}", term.name());
+            }
+        }
+        assert!((total - sum).abs() < 1e-12, "{total} vs {sum}");
+        // The robots were moved hard: the costs are not all trivially zero.
+        assert!(t[Term::Torque] < 0.0 && t[Term::ActionDifference] < 0.0);
+    }
+}
+
+#[test]
+fn fallen_starts_are_fallen_and_varied() {
+    let n = 24;
+    let mut e = env(TaskKind::SelfRighting, n);
+    let mut b = Bufs::new(n, e.obs_dim());
+    e.reset(3, &mut b.obs);
+    let (mut back, mut side, mut resting) = (0, 0, 0);
+    for r in e.robots() {
+        assert!(is_fallen(r), "tilt {}", costs::tilt(r.sim.kin.gravity_base));
+        let t = costs::tilt(r.sim.kin.gravity_base);
+        back += usize::from(t > 2.3);
+        side += usize::from((1.0..2.2).contains(&t));
+        // On the ground, and most at rest (a settling lasts at most 1 s).
+        let v = r.sim.kin.lin_vel_base;
+        resting += usize::from(v.iter().map(|x| x * x).sum::<f64>().sqrt() < 0.2);
+        assert!(r.sim.lowest_point(&e.ctx().shared) < 0.02);
+        assert_eq!(r.steps, 0);
+    }
+    assert!(back >= 2 && side >= 2, "back {back}, side {side}");
+    assert!(resting * 5 >= n * 3, "{resting} of {n} at rest");
+}
+
+#[test]
+fn sitting_starts_have_four_feet_down() {
+    let n = 12;
+    let mut e = env(TaskKind::StandUp, n);
+    let mut b = Bufs::new(n, e.obs_dim());
+    e.reset(4, &mut b.obs);
+    for r in e.robots() {
+        assert!(r.sim.summary.foot_contact.iter().all(|c| *c));
+        assert!(r.sim.kin.height < 0.3, "sitting, not standing");
+        assert!(costs::tilt(r.sim.kin.gravity_base) < 0.3);
+        let err = costs::max_joint_angle_distance(r.sim.joint_pos(), &SITTING_JOINTS);
+        assert!(err < 0.5, "near the sitting configuration: {err}");
+    }
+}
+
+#[test]
+fn a_hold_confirms_success_and_times_it_from_its_start() {
+    let mut m = EpisodeMetrics::default();
+    let mut h = Hold::default();
+    let dt = 0.01;
+    // In the goal state at steps 3 and 4 (broken), then from step 6 on; hold of 3 steps.
+    let states = [
+        false, false, false, true, true, false, true, true, true, true,
+    ];
+    let mut when = None;
+    for (k, s) in states.iter().enumerate() {
+        h.update(*s, k as u64, 3, dt, &mut m);
+        if m.success == Some(true) && when.is_none() {
+            when = Some(k);
+        }
+    }
+    assert_eq!(when, Some(8), "confirmed after three steps in the state");
+    // Step 6 ends at 7 dt.
+    assert!((m.success_time.unwrap() - 0.07).abs() < 1e-12);
+    let mut m = EpisodeMetrics::default();
+    let mut h = Hold::default();
+    for k in 0..5 {
+        h.update(k % 2 == 0, k, 2, dt, &mut m);
+    }
+    assert_eq!(m.success, Some(false));
+}
+
+#[test]
+fn episodes_of_every_task_end_at_their_time_limit() {
+    for kind in [
+        TaskKind::Locomotion,
+        TaskKind::SelfRighting,
+        TaskKind::StandUp,
+    ] {
+        let n = 4;
+        let mut c = Config::for_task(kind);
+        c.env.num_envs = n;
+        c.env.episode_s = 0.25;
+        let task = anymal::tasks::make(kind, &c).unwrap();
+        let mut e = AnymalEnv::new(c, task, true).unwrap();
+        assert_eq!(e.episode_steps(), 25);
+        let mut b = Bufs::new(n, e.obs_dim());
+        e.reset(8, &mut b.obs);
+        let zero = vec![0.0f32; n * 12];
+        let mut ended = vec![0usize; n];
+        for k in 1..=50 {
+            b.step(&mut e, &zero);
+            for i in 0..n {
+                if b.term[i] || b.trunc[i] {
+                    ended[i] += 1;
+                    assert_eq!(k % 25, 0, "{kind:?}: robot {i} ended at step {k}");
+                    assert!(b.trunc[i], "{kind:?}: a time limit, not a failure");
+                }
+            }
+        }
+        assert!(ended.iter().all(|&x| x == 2), "{kind:?}: {ended:?}");
+        for r in e.robots() {
+            assert_eq!(r.episodes_done, 2);
+            let m = r.last_episode.unwrap();
+            assert_eq!(m.steps, 25);
+            if kind != TaskKind::Locomotion {
+                assert!(m.success.is_some(), "{kind:?} reports success");
+            }
+        }
+    }
+}
+
+#[test]
+fn the_recovery_defaults_turn_on_self_collision() {
+    for kind in [TaskKind::SelfRighting, TaskKind::StandUp] {
+        let c = Config::for_task(kind);
+        assert!(c.env.self_collision && c.task == kind);
+        assert!(c.env.episode_s >= c.self_righting.success.deadline_s.min(3.0));
+        c.validate("defaults").unwrap();
+        let back = Config::from_toml(&c.to_toml(), "roundtrip").unwrap();
+        assert_eq!(back, c);
+    }
+    // A file naming the task starts from that task's defaults.
+    let c = Config::from_toml("task = \"stand-up\"\n[env]\nnum_envs = 8\n", "t.toml").unwrap();
+    assert_eq!(c.env.num_envs, 8);
+    assert_eq!(c.env.episode_s, Config::for_task(TaskKind::StandUp).env.episode_s);
+    let e = Config::from_toml("[stand_up.success]\nhold_s = -1.0\n", "t.toml")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("stand_up.success.hold_s"), "{e}");
+}
