@@ -232,3 +232,133 @@ fn rl_policy_with_obs(obs: usize) -> rl::policy::Policy {
         rl::normalizer::ObsNormalizer::new(obs, true, 5.0),
     )
 }
+
+fn anymal_with_policies(args: &[&str], cwd: &Path, policies: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_anymal"))
+        .args(args)
+        .current_dir(cwd)
+        .env("ANYMAL_POLICIES", policies)
+        .output()
+        .expect("the anymal binary runs")
+}
+
+fn manifest_entry(name: &str, task: &str) -> String {
+    format!(
+        "[[policy]]\nname = \"{name}\"\ntask = \"{task}\"\nfile = \"{name}.safetensors\"\n\
+         config = \"{name}.toml\"\ncommand = \"test\"\ncommit = \"test\"\niterations = 1\n\
+         env_steps = 1\nwall_minutes = 0.0\nthreads = 1\neval_command = \"test\"\n\
+         [policy.eval]\n"
+    )
+}
+
+#[test]
+fn recovery_tasks_train_play_and_eval_and_shipped_policies_are_checked() {
+    let dir = tmp("recovery");
+    // A short self-righting run with the task's embedded defaults (fewer robots).
+    ok(&anymal(
+        &[
+            "train",
+            "--task",
+            "self-righting",
+            "--envs",
+            "16",
+            "--iterations",
+            "2",
+            "--steps-per-env",
+            "8",
+            "--eval-every",
+            "0",
+            "--threads",
+            "2",
+            "--quiet",
+            "--run-dir",
+            "sr",
+        ],
+        &dir,
+    ));
+    let config = std::fs::read_to_string(dir.join("sr/anymal.toml")).unwrap();
+    assert!(config.contains("task = \"self-righting\""));
+    assert!(config.contains("self_collision = true"));
+    let text = ok(&anymal(
+        &["eval", "sr", "--episodes", "3", "--seconds", "0.5"],
+        &dir,
+    ));
+    assert!(text.contains("success rate"), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("sr/eval.json")).unwrap()).unwrap();
+    assert_eq!(report["episode_results"].as_array().unwrap().len(), 3);
+    ok(&anymal(
+        &[
+            "play",
+            "sr",
+            "--fall",
+            "back",
+            "--seconds",
+            "0.3",
+            "--record",
+            "back.html",
+        ],
+        &dir,
+    ));
+    assert!(dir.join("back.html").is_file());
+    fails_with(
+        &anymal(&["play", "sr", "--task", "stand-up"], &dir),
+        "self-righting",
+    );
+
+    // Shipped policies: a manifest in a directory of our own.
+    let pol = dir.join("policies");
+    std::fs::create_dir_all(&pol).unwrap();
+    std::fs::write(
+        pol.join("manifest.toml"),
+        manifest_entry("self-righting", "self-righting") + &manifest_entry("stand-up", "stand-up"),
+    )
+    .unwrap();
+    // Missing files: named.
+    fails_with(
+        &anymal_with_policies(&["play", "--task", "self-righting"], &dir, &pol),
+        "self-righting.safetensors does not exist",
+    );
+    std::fs::copy(
+        dir.join("sr/policy.safetensors"),
+        pol.join("self-righting.safetensors"),
+    )
+    .unwrap();
+    std::fs::copy(dir.join("sr/anymal.toml"), pol.join("self-righting.toml")).unwrap();
+    let text = ok(&anymal_with_policies(
+        &["eval", "--task", "self-righting", "--episodes", "2", "--seconds", "0.3"],
+        &dir,
+        &pol,
+    ));
+    assert!(text.contains("self-righting"), "{text}");
+    assert!(dir.join("eval-self-righting.json").is_file());
+    // Of the wrong task: the stand-up entry points at a self-righting configuration.
+    std::fs::copy(dir.join("sr/anymal.toml"), pol.join("stand-up.toml")).unwrap();
+    std::fs::copy(
+        dir.join("sr/policy.safetensors"),
+        pol.join("stand-up.safetensors"),
+    )
+    .unwrap();
+    fails_with(
+        &anymal_with_policies(&["play", "--task", "stand-up"], &dir, &pol),
+        "stand-up.toml configures task `self-righting`",
+    );
+    // Of the wrong size: a stand-up configuration with the 90-input self-righting network.
+    let su = std::fs::read_to_string(pol.join("stand-up.toml"))
+        .unwrap()
+        .replace("task = \"self-righting\"", "task = \"stand-up\"");
+    std::fs::write(pol.join("stand-up.toml"), su).unwrap();
+    fails_with(
+        &anymal_with_policies(&["eval", "--task", "stand-up"], &dir, &pol),
+        "stand-up.safetensors takes 90 observations",
+    );
+    fails_with(
+        &anymal_with_policies(&["play", "--task", "walking"], &dir, &pol),
+        "unknown task",
+    );
+    fails_with(
+        &anymal_with_policies(&["play", "--task", "locomotion"], &dir, &pol),
+        "no shipped policy `locomotion`",
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}
