@@ -1,0 +1,69 @@
+//! Every policy shipped in `policies/` still does its job in the current simulator, each with
+//! the configuration it was trained with (fixed seeds, noise off, the mean action):
+//! locomotion policies walk 5 s at 0.8 m/s without a fall; self-righting rights the robot from
+//! a set of fixed falls; stand-up stands from fixed sitting starts. A change to physics,
+//! observations or actions that breaks a shipped policy fails here; when such a change is
+//! intended, retrain and replace the policy (and its manifest entry) in the same change.
+
+use anymal::config::TaskKind;
+use anymal::eval::Evaluator;
+use anymal::shipped::{policies_dir, read_manifest, resolve_entry};
+use rl::policy::Policy;
+
+fn figure(table: &toml::Table, key: &str) -> f64 {
+    table
+        .get(key)
+        .and_then(|v| v.as_float().or_else(|| v.as_integer().map(|i| i as f64)))
+        .unwrap_or_else(|| panic!("manifest evaluation lacks `{key}`"))
+}
+
+#[test]
+fn every_shipped_policy_still_does_its_job() {
+    let dir = policies_dir();
+    let manifest = read_manifest(&dir).unwrap();
+    assert!(!manifest.policy.is_empty(), "policies are shipped");
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(2)
+        .build()
+        .unwrap();
+    for entry in manifest.policy {
+        let name = entry.name.clone();
+        let s = resolve_entry(&dir, entry).unwrap();
+        let mut policy = Policy::load(&s.policy_file).unwrap();
+        let task = anymal::tasks::make(s.config.task, &s.config).unwrap();
+        assert_eq!(policy.obs_dim(), task.obs_dim(), "{name}");
+        let mut config = s.config.clone();
+        match s.config.task {
+            TaskKind::Locomotion => {
+                config.eval.episode_s = 5.0;
+                let r = pool.install(|| {
+                    let mut ev = Evaluator::new(&config, task, 4).unwrap();
+                    ev.run(&mut policy, 4, 31, Some([0.8, 0.0, 0.0]))
+                });
+                assert_eq!(r.fall_rate, 0.0, "{name} falls: {}", r.table());
+                assert!(r.vx_error < 0.25, "{name} tracks 0.8 m/s: {}", r.table());
+                assert!(r.mean_speed > 0.6, "{name} walks: {}", r.table());
+            }
+            TaskKind::SelfRighting | TaskKind::StandUp => {
+                let n = 16;
+                let r = pool.install(|| {
+                    let mut ev = Evaluator::new(&config, task, n).unwrap();
+                    ev.run(&mut policy, n, 77, None)
+                });
+                let rate = r.success_within_deadline.unwrap();
+                let shipped = figure(&s.entry.eval, "success_within_deadline");
+                // The same policy in the same simulator succeeds about as often as when it was
+                // shipped (16 fixed starts: allow two fewer than its rate).
+                let need = ((shipped * n as f64).floor() - 2.0).max(1.0);
+                assert!(
+                    rate * n as f64 >= need,
+                    "{name}: {} of {n} within the deadline, shipped with {:.1} %: {}",
+                    rate * n as f64,
+                    100.0 * shipped,
+                    r.table()
+                );
+            }
+            TaskKind::BehaviorSelector => panic!("{name}: no check for this task yet"),
+        }
+    }
+}
