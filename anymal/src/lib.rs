@@ -1,5 +1,5 @@
-//! The ANYmal C robot and its MDPs (locomotion, standing up, self-righting, behaviour
-//! selection), built on the workspace's `dynamics`, `contact`, `actuator` and `rl` crates.
+//! The ANYmal C robot and its MDPs (locomotion, self-righting, standing up), the trained
+//! policies that ship with it, built on the workspace's `dynamics`, `contact`, `actuator` and `rl` crates.
 
 // Joint-indexed numeric loops read better with the index.
 #![allow(clippy::needless_range_loop)]

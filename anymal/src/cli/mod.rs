@@ -8,7 +8,8 @@ use anymal::config::{Config, TaskKind};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
-/// ANYmal C locomotion and recovery with deep reinforcement learning, on the CPU.
+/// ANYmal C locomotion, self-righting and standing up with deep reinforcement learning, on the
+/// CPU.
 #[derive(Debug, Parser)]
 #[command(name = "anymal", version, about, long_about = None)]
 pub struct Cli {
@@ -20,9 +21,11 @@ pub struct Cli {
 enum Command {
     /// Train a policy with PPO (defaults are embedded; no file needed).
     Train(TrainArgs),
-    /// Run a trained policy and optionally record a self-contained HTML replay.
+    /// Run a trained policy (a run, a file, or a shipped policy by --task) and optionally
+    /// record a self-contained HTML replay.
     Play(PlayArgs),
-    /// Evaluate a trained policy: tracking errors, falls, torque, power, cost of transport.
+    /// Evaluate a trained policy: tracking errors, falls, torque, power, cost of transport;
+    /// success rate, times and failure modes for self-righting and stand-up.
     Eval(EvalArgs),
     /// Measure simulation and environment steps per second.
     Bench(bench::BenchArgs),
@@ -35,7 +38,7 @@ enum Command {
 /// Options of `train`.
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
-    /// Task to train: locomotion, self-righting, stand-up or behavior-selector.
+    /// Task to train, with its embedded defaults: locomotion, self-righting or stand-up.
     #[arg(long)]
     pub task: Option<String>,
     /// TOML file overriding any configuration field (unknown fields are rejected).
@@ -169,7 +172,7 @@ pub fn parse_command(s: &str) -> Result<[f64; 3]> {
 /// Parses a task name.
 pub fn parse_task(s: &str) -> Result<TaskKind> {
     TaskKind::parse(s).with_context(|| {
-        format!("unknown task `{s}`; expected one of: locomotion, self-righting, stand-up, behavior-selector")
+        format!("unknown task `{s}`; expected one of: locomotion, self-righting, stand-up")
     })
 }
 
