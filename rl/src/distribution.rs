@@ -31,6 +31,13 @@ pub trait ActionDistribution: Send + Sync + std::fmt::Debug {
     fn project(&mut self) {}
     /// Samples actions for a batch and writes their log-probabilities.
     fn sample(&self, net_out: &[f32], rng: &mut ChaCha8Rng, actions: &mut [f32], logp: &mut [f32]);
+    /// Actions from given standard-normal `noise` (one value per action component) instead of
+    /// fresh draws: `mean + std · noise` for a Gaussian. Used for temporally correlated
+    /// exploration (the marginal of each action is unchanged). Returns `false`, writing
+    /// nothing, for distributions without such a form.
+    fn sample_from_noise(&self, _net_out: &[f32], _noise: &[f32], _actions: &mut [f32]) -> bool {
+        false
+    }
     /// The deterministic action (the mode) for a batch.
     fn mode(&self, net_out: &[f32], actions: &mut [f32]);
     /// Log-probabilities of `actions` for a batch; returns the batch-mean entropy.
@@ -130,6 +137,19 @@ impl ActionDistribution for Gaussian {
             }
         }
         self.log_prob(net_out, actions, logp);
+    }
+    fn sample_from_noise(&self, net_out: &[f32], noise: &[f32], actions: &mut [f32]) -> bool {
+        let d = self.log_std.len();
+        for ((mu, z), a) in net_out
+            .chunks_exact(d)
+            .zip(noise.chunks_exact(d))
+            .zip(actions.chunks_exact_mut(d))
+        {
+            for k in 0..d {
+                a[k] = mu[k] + (self.log_std[k] as f64).exp() as f32 * z[k];
+            }
+        }
+        true
     }
     fn mode(&self, net_out: &[f32], actions: &mut [f32]) {
         actions.copy_from_slice(&net_out[..actions.len()]);

@@ -26,6 +26,7 @@ use crate::storage::Rollout;
 use crate::tensorboard::EventWriter;
 use crate::tensors::{TensorData, TensorFile};
 use rand::SeedableRng;
+use rand_distr::{Distribution, StandardNormal};
 use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -64,6 +65,11 @@ pub struct TrainConfig {
     pub policy: PolicyConfig,
     /// PPO hyperparameters (its `threads` is overridden by the field above).
     pub ppo: PpoConfig,
+    /// Temporal correlation `ρ` of the exploration noise, in `[0, 1)`: each environment's
+    /// standard-normal action noise follows `ε_t = ρ ε_{t−1} + √(1 − ρ²) ξ_t` (reset at episode
+    /// ends), so every action keeps its Gaussian marginal while the noise persists for about
+    /// `1 / (1 − ρ)` steps. 0 (the default): independent draws. Gaussian policies only.
+    pub exploration_correlation: f64,
 }
 
 impl Default for TrainConfig {
@@ -80,6 +86,7 @@ impl Default for TrainConfig {
             threads: 1,
             policy: PolicyConfig::default(),
             ppo: PpoConfig::default(),
+            exploration_correlation: 0.0,
         }
     }
 }
@@ -218,6 +225,10 @@ pub struct Runner<E: VecEnv> {
     ws_critic: MlpWorkspace<f32>,
     log: Option<RunLog>,
     stop: Arc<AtomicBool>,
+    // Correlated exploration noise per environment and action (empty when off) and whether
+    // each environment's noise must be drawn afresh (first step, after an episode end).
+    noise: Vec<f32>,
+    noise_fresh: Vec<bool>,
 }
 
 impl<E: VecEnv> Runner<E> {
@@ -246,6 +257,23 @@ impl<E: VecEnv> Runner<E> {
 
     fn assemble(env: E, mut config: TrainConfig, model: ActorCritic) -> Result<Self> {
         config.ppo.threads = config.threads.max(1);
+        let rho = config.exploration_correlation;
+        if !(rho.is_finite() && (0.0..1.0).contains(&rho)) {
+            return Err(RlError::config(
+                "exploration_correlation",
+                format!("expected a value in [0, 1), got {rho}"),
+            ));
+        }
+        let correlated = rho > 0.0;
+        if correlated && !model.dist.sample_from_noise(&[], &[], &mut []) {
+            return Err(RlError::config(
+                "exploration_correlation",
+                format!(
+                    "correlated exploration needs a Gaussian policy, not `{}`",
+                    model.dist.name()
+                ),
+            ));
+        }
         let (n, od, ad) = (env.num_envs(), env.obs_dim(), env.action_dim());
         if model.obs_dim() != od || model.dist.action_dim() != ad {
             return Err(RlError::config(
@@ -288,6 +316,12 @@ impl<E: VecEnv> Runner<E> {
             ws_actor,
             ws_critic,
             log: None,
+            noise: if correlated {
+                vec![0.0; n * ad]
+            } else {
+                Vec::new()
+            },
+            noise_fresh: vec![true; if correlated { n } else { 0 }],
             stop: Arc::new(AtomicBool::new(false)),
             env,
             config,
@@ -491,9 +525,31 @@ impl<E: VecEnv> Runner<E> {
                 .forward(&mut self.ws_actor, &self.obs)
                 .expect("sized");
             self.rollout.net_out[s * dd..(s + n) * dd].copy_from_slice(mean);
-            self.model
-                .dist
-                .sample(mean, &mut self.rng, &mut self.actions, &mut self.logp);
+            if self.noise.is_empty() {
+                self.model
+                    .dist
+                    .sample(mean, &mut self.rng, &mut self.actions, &mut self.logp);
+            } else {
+                let rho = self.config.exploration_correlation as f32;
+                let keep = (1.0 - rho * rho).sqrt();
+                for (eps, fresh) in self.noise.chunks_exact_mut(ad).zip(&mut self.noise_fresh) {
+                    for e in eps.iter_mut() {
+                        let xi: f64 = StandardNormal.sample(&mut self.rng);
+                        *e = if *fresh {
+                            xi as f32
+                        } else {
+                            rho * *e + keep * xi as f32
+                        };
+                    }
+                    *fresh = false;
+                }
+                self.model
+                    .dist
+                    .sample_from_noise(mean, &self.noise, &mut self.actions);
+                self.model
+                    .dist
+                    .log_prob(mean, &self.actions, &mut self.logp);
+            }
             self.rollout.actions[s * ad..(s + n) * ad].copy_from_slice(&self.actions);
             self.rollout.logp[s..s + n].copy_from_slice(&self.logp);
             let v = self
@@ -520,6 +576,9 @@ impl<E: VecEnv> Runner<E> {
                 self.ep_len[i] += 1;
                 let done = self.terminated[i] || self.truncated[i];
                 self.rollout.dones[s + i] = done;
+                if done && !self.noise_fresh.is_empty() {
+                    self.noise_fresh[i] = true;
+                }
                 if done {
                     self.finished.push((self.ep_return[i], self.ep_len[i]));
                     self.ep_return[i] = 0.0;
