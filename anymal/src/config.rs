@@ -662,8 +662,8 @@ impl Config {
                 .and_then(TaskKind::parse)
                 .unwrap_or_default(),
         };
-        let mut merged: toml::Table = toml::from_str(&Config::for_task(kind).to_toml())
-            .expect("the defaults are valid TOML");
+        let mut merged: toml::Table =
+            toml::from_str(&Config::for_task(kind).to_toml()).expect("the defaults are valid TOML");
         merge_tables(&mut merged, user);
         let c: Config = toml::Value::Table(merged)
             .try_into()

@@ -203,8 +203,16 @@ mod tests {
         use std::f64::consts::PI;
         assert_relative_eq!(angle_distance(0.3, -0.2), 0.5, max_relative = 1e-12);
         // Across the wrap: 3 and -3 rad are 2π - 6 apart.
-        assert_relative_eq!(angle_distance(3.0, -3.0), 2.0 * PI - 6.0, max_relative = 1e-12);
-        assert_relative_eq!(angle_distance(2.0 * PI + 0.1, 0.0), 0.1, max_relative = 1e-9);
+        assert_relative_eq!(
+            angle_distance(3.0, -3.0),
+            2.0 * PI - 6.0,
+            max_relative = 1e-12
+        );
+        assert_relative_eq!(
+            angle_distance(2.0 * PI + 0.1, 0.0),
+            0.1,
+            max_relative = 1e-9
+        );
         assert_relative_eq!(angle_distance(PI, 0.0), PI);
         assert_relative_eq!(
             joint_angle_distance(&[0.1, 4.0], &[0.0, -2.0]),

@@ -177,7 +177,7 @@ impl EvalReport {
                 None => modes.push((mode.to_string(), 1)),
             }
         }
-        modes.sort_by(|a, b| b.1.cmp(&a.1));
+        modes.sort_by_key(|m| std::cmp::Reverse(m.1));
         self.failure_modes = modes;
         self.episode_results = episodes
             .iter()

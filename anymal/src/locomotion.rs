@@ -263,7 +263,8 @@ impl Task for Locomotion {
             ),
             (
                 Term::JointPosition,
-                -c * w.joint_position * costs::joint_position(r.sim.joint_pos(), &NOMINAL_JOINTS)
+                -c * w.joint_position
+                    * costs::joint_position(r.sim.joint_pos(), &NOMINAL_JOINTS)
                     * dt,
             ),
             (

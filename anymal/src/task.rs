@@ -315,7 +315,14 @@ pub struct Hold {
 impl Hold {
     /// Updates the hold with this step's state (`now`, at control step `step` of the episode)
     /// and the episode's metrics: sets `success` (and its time) when the hold completes.
-    pub fn update(&mut self, now: bool, step: u64, hold_steps: u64, dt: f64, m: &mut EpisodeMetrics) {
+    pub fn update(
+        &mut self,
+        now: bool,
+        step: u64,
+        hold_steps: u64,
+        dt: f64,
+        m: &mut EpisodeMetrics,
+    ) {
         self.steps = if now { self.steps + 1 } else { 0 };
         if m.success != Some(true) {
             if self.steps >= hold_steps.max(1) {

@@ -326,7 +326,15 @@ fn recovery_tasks_train_play_and_eval_and_shipped_policies_are_checked() {
     .unwrap();
     std::fs::copy(dir.join("sr/anymal.toml"), pol.join("self-righting.toml")).unwrap();
     let text = ok(&anymal_with_policies(
-        &["eval", "--task", "self-righting", "--episodes", "2", "--seconds", "0.3"],
+        &[
+            "eval",
+            "--task",
+            "self-righting",
+            "--episodes",
+            "2",
+            "--seconds",
+            "0.3",
+        ],
         &dir,
         &pol,
     ));

@@ -79,7 +79,11 @@ fn check_layout(e: &AnymalEnv, o: &[f32], i: usize, with_lin_vel: bool) {
     }
     k += 3;
     for j in 0..12 {
-        close(o[k + j], r.sim.q[7 + j] - NOMINAL_JOINTS[j], "joint position");
+        close(
+            o[k + j],
+            r.sim.q[7 + j] - NOMINAL_JOINTS[j],
+            "joint position",
+        );
         close(o[k + 12 + j], r.sim.v[6 + j], "joint velocity");
     }
     k += 24;
@@ -87,7 +91,11 @@ fn check_layout(e: &AnymalEnv, o: &[f32], i: usize, with_lin_vel: bool) {
     for h in 0..2 {
         for j in 0..12 {
             close(o[k + 12 * h + j], p.hist_err[h][j], "joint error history");
-            close(o[k + 24 + 12 * h + j], p.hist_vel[h][j], "joint velocity history");
+            close(
+                o[k + 24 + 12 * h + j],
+                p.hist_vel[h][j],
+                "joint velocity history",
+            );
         }
     }
     k += 48;
@@ -133,7 +141,12 @@ fn each_cost_term_matches_its_formula() {
             &SELF_RIGHTING_TERMS[..],
             true,
         ),
-        (TaskKind::StandUp, NOMINAL_JOINTS, &STAND_UP_TERMS[..], false),
+        (
+            TaskKind::StandUp,
+            NOMINAL_JOINTS,
+            &STAND_UP_TERMS[..],
+            false,
+        ),
     ] {
         let mut e = env(kind, 2);
         let mut b = Bufs::new(2, e.obs_dim());
@@ -329,7 +342,10 @@ fn the_recovery_defaults_turn_on_self_collision() {
     // A file naming the task starts from that task's defaults.
     let c = Config::from_toml("task = \"stand-up\"\n[env]\nnum_envs = 8\n", "t.toml").unwrap();
     assert_eq!(c.env.num_envs, 8);
-    assert_eq!(c.env.episode_s, Config::for_task(TaskKind::StandUp).env.episode_s);
+    assert_eq!(
+        c.env.episode_s,
+        Config::for_task(TaskKind::StandUp).env.episode_s
+    );
     let e = Config::from_toml("[stand_up.success]\nhold_s = -1.0\n", "t.toml")
         .unwrap_err()
         .to_string();

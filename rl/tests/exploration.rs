@@ -61,11 +61,7 @@ fn statistics(rho: f64) -> (f64, f64) {
         let x: Vec<f64> = a.iter().map(|step| step[k] as f64).collect();
         let m = x.iter().sum::<f64>() / x.len() as f64;
         let v = x.iter().map(|y| (y - m).powi(2)).sum::<f64>() / x.len() as f64;
-        let c = x
-            .windows(2)
-            .map(|w| (w[0] - m) * (w[1] - m))
-            .sum::<f64>()
-            / (x.len() - 1) as f64;
+        let c = x.windows(2).map(|w| (w[0] - m) * (w[1] - m)).sum::<f64>() / (x.len() - 1) as f64;
         var += v / 0.25 / series as f64;
         corr += c / v / series as f64;
     }

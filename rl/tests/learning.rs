@@ -82,6 +82,7 @@ fn pendulum_config(seed: u64) -> TrainConfig {
         checkpoint_every: 0,
         progress: false,
         threads: 1,
+        exploration_correlation: 0.0,
         policy: PolicyConfig {
             actor_hidden: vec![64, 64],
             critic_hidden: vec![64, 64],
@@ -171,6 +172,7 @@ fn cartpole_config(seed: u64) -> TrainConfig {
         checkpoint_every: 0,
         progress: false,
         threads: 1,
+        exploration_correlation: 0.0,
         policy: PolicyConfig {
             actor_hidden: vec![64, 64],
             critic_hidden: vec![64, 64],
