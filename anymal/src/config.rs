@@ -458,7 +458,7 @@ impl Default for StandUpConfig {
             },
             costs: RecoveryCosts {
                 height: 3.0,
-                joint_position: 2.0,
+                joint_position: 0.5,
                 ..RecoveryCosts::default()
             },
         }

@@ -28,28 +28,8 @@ use rand::RngExt;
 /// Observation width of the locomotion task.
 pub const OBS_DIM: usize = 97;
 
-/// The reward terms of the locomotion task, in the order they are logged.
-pub const TERMS: [Term; 19] = [
-    Term::LinVel,
-    Term::AngVel,
-    Term::Height,
-    Term::JointPosition,
-    Term::Orientation,
-    Term::VerticalVelocity,
-    Term::RollPitchRate,
-    Term::Torque,
-    Term::Power,
-    Term::JointAcceleration,
-    Term::JointSpeed,
-    Term::BodyImpulse,
-    Term::BodySlippage,
-    Term::FootSlippage,
-    Term::FootClearance,
-    Term::SelfCollision,
-    Term::ActionDifference,
-    Term::AirTime,
-    Term::Termination,
-];
+/// The reward terms of the locomotion task, in the order they are logged: all of them.
+pub const TERMS: [Term; Term::COUNT] = Term::ALL;
 
 /// The locomotion task.
 #[derive(Clone, Copy, Debug, Default)]

@@ -348,81 +348,85 @@ pub fn sample_sitting(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError>
     Ok(())
 }
 
-/// The self-righting task.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct SelfRighting;
+/// A recovery task: [`SELF_RIGHTING`] or [`STAND_UP`]. One implementation; the two differ only
+/// in their goal configuration, start distribution, observation row and settings.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Recovery {
+    kind: TaskKind,
+}
 
-impl Task for SelfRighting {
-    fn kind(&self) -> TaskKind {
-        TaskKind::SelfRighting
+/// The self-righting task (from a random fall to the sitting configuration).
+pub const SELF_RIGHTING: Recovery = Recovery {
+    kind: TaskKind::SelfRighting,
+};
+
+/// The standing-up task (from sitting to the nominal stance).
+pub const STAND_UP: Recovery = Recovery {
+    kind: TaskKind::StandUp,
+};
+
+impl Recovery {
+    fn righting(&self) -> bool {
+        self.kind == TaskKind::SelfRighting
     }
 
-    fn obs_dim(&self) -> usize {
-        SELF_RIGHTING_OBS_DIM
+    /// The goal configuration (also the action reference).
+    pub fn goal(&self) -> &'static [f64; NJ] {
+        if self.righting() {
+            &SITTING_JOINTS
+        } else {
+            &NOMINAL_JOINTS
+        }
     }
 
-    fn terms(&self) -> &'static [Term] {
-        &SELF_RIGHTING_TERMS
-    }
-
-    fn action_reference(&self) -> &'static [f64; NJ] {
-        &SITTING_JOINTS
-    }
-
-    fn reset(&self, ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
-        sample_fall(ctx, r)
-    }
-
-    fn observe(&self, ctx: &TaskCtx, r: &mut RobotState, noisy: bool, out: &mut [f32]) {
-        let mut k = 0;
-        write_proprioception(ctx, r, noisy, false, out, &mut k);
-        debug_assert_eq!(k, SELF_RIGHTING_OBS_DIM);
-    }
-
-    fn terminated(&self, _ctx: &TaskCtx, _r: &RobotState) -> bool {
-        false
-    }
-
-    fn reward(&self, ctx: &TaskCtx, r: &RobotState, _terminated: bool, terms: &mut Terms) -> f64 {
-        let c = &ctx.config.self_righting;
-        recovery_reward(ctx, r, &c.costs, &SITTING_JOINTS, true, terms)
-    }
-
-    fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
-        let c = &ctx.config.self_righting;
-        evaluate_recovery(ctx, r, &c.costs, &SITTING_JOINTS, true, &c.success)
+    fn settings<'a>(&self, ctx: &'a TaskCtx) -> (&'a RecoveryCosts, &'a SuccessConfig) {
+        let c = &ctx.config;
+        if self.righting() {
+            (&c.self_righting.costs, &c.self_righting.success)
+        } else {
+            (&c.stand_up.costs, &c.stand_up.success)
+        }
     }
 }
 
-/// The standing-up task.
-#[derive(Clone, Copy, Debug, Default)]
-pub struct StandUp;
-
-impl Task for StandUp {
+impl Task for Recovery {
     fn kind(&self) -> TaskKind {
-        TaskKind::StandUp
+        self.kind
     }
 
     fn obs_dim(&self) -> usize {
-        STAND_UP_OBS_DIM
+        if self.righting() {
+            SELF_RIGHTING_OBS_DIM
+        } else {
+            STAND_UP_OBS_DIM
+        }
     }
 
     fn terms(&self) -> &'static [Term] {
-        &STAND_UP_TERMS
+        if self.righting() {
+            &SELF_RIGHTING_TERMS
+        } else {
+            &STAND_UP_TERMS
+        }
     }
 
     fn action_reference(&self) -> &'static [f64; NJ] {
-        &NOMINAL_JOINTS
+        self.goal()
     }
 
     fn reset(&self, ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
-        sample_sitting(ctx, r)
+        if self.righting() {
+            sample_fall(ctx, r)
+        } else {
+            sample_sitting(ctx, r)
+        }
     }
 
+    /// Table 1: the self-righting row, plus the base linear velocity for standing up.
     fn observe(&self, ctx: &TaskCtx, r: &mut RobotState, noisy: bool, out: &mut [f32]) {
         let mut k = 0;
-        write_proprioception(ctx, r, noisy, true, out, &mut k);
-        debug_assert_eq!(k, STAND_UP_OBS_DIM);
+        write_proprioception(ctx, r, noisy, !self.righting(), out, &mut k);
+        debug_assert_eq!(k, self.obs_dim());
     }
 
     fn terminated(&self, _ctx: &TaskCtx, _r: &RobotState) -> bool {
@@ -430,13 +434,13 @@ impl Task for StandUp {
     }
 
     fn reward(&self, ctx: &TaskCtx, r: &RobotState, _terminated: bool, terms: &mut Terms) -> f64 {
-        let c = &ctx.config.stand_up;
-        recovery_reward(ctx, r, &c.costs, &NOMINAL_JOINTS, false, terms)
+        let (w, _) = self.settings(ctx);
+        recovery_reward(ctx, r, w, self.goal(), self.righting(), terms)
     }
 
     fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
-        let c = &ctx.config.stand_up;
-        evaluate_recovery(ctx, r, &c.costs, &NOMINAL_JOINTS, false, &c.success)
+        let (w, success) = self.settings(ctx);
+        evaluate_recovery(ctx, r, w, self.goal(), self.righting(), success)
     }
 }
 

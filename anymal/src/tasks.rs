@@ -2,7 +2,7 @@
 
 use crate::config::{Config, TaskKind};
 use crate::locomotion::Locomotion;
-use crate::recovery::{SelfRighting, StandUp};
+use crate::recovery::{SELF_RIGHTING, STAND_UP};
 use crate::task::Task;
 use std::sync::Arc;
 
@@ -18,8 +18,8 @@ pub enum TaskError {
 pub fn make(kind: TaskKind, _config: &Config) -> Result<Arc<dyn Task>, TaskError> {
     match kind {
         TaskKind::Locomotion => Ok(Arc::new(Locomotion)),
-        TaskKind::SelfRighting => Ok(Arc::new(SelfRighting)),
-        TaskKind::StandUp => Ok(Arc::new(StandUp)),
+        TaskKind::SelfRighting => Ok(Arc::new(SELF_RIGHTING)),
+        TaskKind::StandUp => Ok(Arc::new(STAND_UP)),
         other => Err(TaskError::Unavailable(other.name())),
     }
 }
