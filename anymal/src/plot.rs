@@ -262,6 +262,11 @@ pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, 
             "evaluation: fall rate",
             s(&["eval/fall_rate"]),
         ),
+        (
+            "eval_success.png",
+            "evaluation: success rate (recovery tasks)",
+            s(&["eval/success_rate"]),
+        ),
         ("curriculum.png", "curriculum factor", s(&["curriculum"])),
     ];
     let mut written = Vec::new();
