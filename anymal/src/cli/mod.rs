@@ -79,7 +79,7 @@ pub struct PlayArgs {
     /// A run directory or a checkpoint / exported policy file (default: the shipped policy of
     /// --task, from the repository's policies/).
     pub source: Option<PathBuf>,
-    /// Task of the shipped policy to play when no source is given (locomotion, high-speed,
+    /// Task of the shipped policy to play when no source is given (locomotion,
     /// self-righting, stand-up); with a source, checked against the source's task.
     #[arg(long, value_name = "TASK")]
     pub task: Option<String>,
@@ -106,7 +106,7 @@ pub struct EvalArgs {
     /// A run directory or a checkpoint / exported policy file (default: the shipped policy of
     /// --task, from the repository's policies/).
     pub source: Option<PathBuf>,
-    /// Task of the shipped policy to evaluate when no source is given (locomotion, high-speed,
+    /// Task of the shipped policy to evaluate when no source is given (locomotion,
     /// self-righting, stand-up); with a source, checked against the source's task.
     #[arg(long, value_name = "TASK")]
     pub task: Option<String>,
