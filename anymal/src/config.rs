@@ -674,11 +674,17 @@ impl Config {
 
     /// Reads and validates a TOML file.
     pub fn from_file(path: &Path) -> Result<Self, ConfigError> {
+        Self::from_file_for(path, None)
+    }
+
+    /// Reads and validates a TOML file over the defaults of its task or of `task`
+    /// ([`Config::from_toml_for`]).
+    pub fn from_file_for(path: &Path, task: Option<TaskKind>) -> Result<Self, ConfigError> {
         let text = std::fs::read_to_string(path).map_err(|error| ConfigError::Read {
             path: path.display().to_string(),
             error,
         })?;
-        Self::from_toml(&text, &path.display().to_string())
+        Self::from_toml_for(&text, &path.display().to_string(), task)
     }
 
     /// Serializes to TOML.

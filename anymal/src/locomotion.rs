@@ -21,7 +21,7 @@ use crate::costs;
 use crate::robot::{NJ, NLEGS, NOMINAL_JOINTS};
 use crate::sim::SimError;
 use crate::task::{
-    place_on_ground, push, sample_command, Outcome, RobotState, Task, TaskCtx, Term, Terms,
+    judge, place_on_ground, push, sample_command, Outcome, RobotState, Task, TaskCtx, Term, Terms,
 };
 use rand::RngExt;
 
@@ -112,7 +112,7 @@ pub fn regularization(ctx: &TaskCtx, r: &RobotState, terms: &mut Terms) -> f64 {
         (Term::Power, w.power * s.power),
         (
             Term::JointAcceleration,
-            w.joint_acceleration * costs::joint_acceleration(qd, &p.prev_joint_vel, dt),
+            w.joint_acceleration * costs::joint_acceleration(qd, &p.hist_vel[0], dt),
         ),
         (Term::JointSpeed, w.joint_speed * costs::joint_speed(qd)),
         (
@@ -270,20 +270,15 @@ impl Task for Locomotion {
         clip_step_reward(w.only_positive, step) + terms[Term::Termination]
     }
 
-    /// Judges the step, then updates the gait memory (after the reward, which reads the swing
-    /// duration), the episode metrics and the command.
+    /// Judges the step ([`judge`]), then updates the gait memory (after the reward, which
+    /// reads the swing duration) and the command (after the metrics, which read it).
     fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
-        let terminated = self.terminated(ctx, r);
-        let mut terms = Terms::default();
-        let reward = self.reward(ctx, r, terminated, &mut terms);
-        r.term_sums.add(&terms);
+        let outcome = judge(self, ctx, r);
         let dt = ctx.dt();
         let contact = r.sim.summary.foot_contact;
         r.gait.update(&contact, dt);
-        let command = r.command;
-        r.episode.record(&r.sim, command, reward);
         r.tick_command(&ctx.config, dt);
-        Outcome { reward, terminated }
+        outcome
     }
 
     fn terminated(&self, ctx: &TaskCtx, r: &RobotState) -> bool {

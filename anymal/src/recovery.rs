@@ -37,7 +37,9 @@ use crate::costs;
 use crate::locomotion::write_proprioception;
 use crate::robot::{NJ, NLEGS, NOMINAL_JOINTS, SITTING_JOINTS};
 use crate::sim::SimError;
-use crate::task::{place_on_ground, Outcome, RobotState, Task, TaskCtx, Term, Terms};
+use crate::task::{
+    judge, place_on_ground, EndState, Outcome, RobotState, Task, TaskCtx, Term, Terms,
+};
 use rand::RngExt;
 use std::f64::consts::{PI, TAU};
 
@@ -71,15 +73,31 @@ pub const STAND_UP_TERMS: [Term; 9] = [
     Term::ActionDifference,
 ];
 
+/// The state a recovery task judges success by: tilt, the largest joint angle distance to
+/// the goal configuration `goal`, feet down and height.
+pub fn end_state(r: &RobotState, goal: &[f64; NJ]) -> EndState {
+    EndState {
+        tilt: costs::tilt(r.sim.kin.gravity_base),
+        max_joint_error: costs::max_joint_angle_distance(r.sim.joint_pos(), goal),
+        feet_down: feet_down(r) as u8,
+        height: r.sim.kin.height,
+    }
+}
+
+/// Whether `e` is the success state: tilt at most `max_tilt`, every joint within
+/// `max_joint_error` (angle distance) of its goal, all four feet touching the ground, and the
+/// base at least `min_height` high.
+pub fn is_success(e: &EndState, s: &SuccessConfig) -> bool {
+    e.tilt <= s.max_tilt
+        && e.feet_down as usize == NLEGS
+        && e.max_joint_error <= s.max_joint_error
+        && e.height >= s.min_height
+}
+
 /// Whether the robot is in the success state of a recovery task with goal configuration
-/// `goal`: tilt at most `max_tilt`, every joint within `max_joint_error` (angle distance) of
-/// its goal, all four feet touching the ground, and the base at least `min_height` high.
+/// `goal` ([`end_state`], [`is_success`]).
 pub fn success_state(r: &RobotState, goal: &[f64; NJ], s: &SuccessConfig) -> bool {
-    let kin = &r.sim.kin;
-    costs::tilt(kin.gravity_base) <= s.max_tilt
-        && r.sim.summary.foot_contact.iter().all(|c| *c)
-        && costs::max_joint_angle_distance(r.sim.joint_pos(), goal) <= s.max_joint_error
-        && kin.height >= s.min_height
+    is_success(&end_state(r, goal), s)
 }
 
 /// The recovery costs of the step just taken, written into `terms`; returns their sum.
@@ -142,36 +160,31 @@ pub fn recovery_reward(
     sum
 }
 
-/// Judges a recovery step: never terminal; the reward, term sums, metrics and the success
-/// hold are updated.
+/// Judges a recovery step ([`judge`]: never terminal), then records its end state and
+/// updates the success hold.
 fn evaluate_recovery(
+    task: &Recovery,
     ctx: &TaskCtx,
     r: &mut RobotState,
-    w: &RecoveryCosts,
     goal: &[f64; NJ],
-    upright_gate: bool,
     success: &SuccessConfig,
 ) -> Outcome {
-    let mut terms = Terms::default();
-    let reward = recovery_reward(ctx, r, w, goal, upright_gate, &mut terms);
-    r.term_sums.add(&terms);
-    let command = r.command;
-    r.episode.record(&r.sim, command, reward);
+    let outcome = judge(task, ctx, r);
     let dt = ctx.dt();
-    let now = success_state(r, goal, success);
-    r.episode.last = crate::task::EndState {
-        tilt: costs::tilt(r.sim.kin.gravity_base),
-        max_joint_error: costs::max_joint_angle_distance(r.sim.joint_pos(), goal),
-        feet_down: feet_down(r) as u8,
-        height: r.sim.kin.height,
-    };
+    let end = end_state(r, goal);
+    r.episode.last = end;
     let hold = (success.hold_s / dt).round() as u64;
     let step = r.steps - 1;
-    r.hold.update(now, step, hold, dt, &mut r.episode);
-    Outcome {
-        reward,
-        terminated: false,
-    }
+    r.hold
+        .update(is_success(&end, success), step, hold, dt, &mut r.episode);
+    outcome
+}
+
+/// Starts a still episode (recovery tasks have no velocity command).
+fn start_still(r: &mut RobotState) {
+    r.command = [0.0; 3];
+    r.command_timer = u64::MAX;
+    r.start_episode();
 }
 
 /// Quaternion `(x, y, z, w)` of a uniformly random rotation (Shoemake's method).
@@ -189,16 +202,9 @@ fn random_quaternion(r: &mut RobotState) -> [f64; 4] {
 }
 
 /// Quaternion `(x, y, z, w)` of `R_z(yaw) R_y(pitch) R_x(roll)`.
-pub fn quaternion_rpy(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
-    let (sr, cr) = (0.5 * roll).sin_cos();
-    let (sp, cp) = (0.5 * pitch).sin_cos();
-    let (sy, cy) = (0.5 * yaw).sin_cos();
-    [
-        sr * cp * cy - cr * sp * sy,
-        cr * sp * cy + sr * cp * sy,
-        cr * cp * sy - sr * sp * cy,
-        cr * cp * cy + sr * sp * sy,
-    ]
+fn quaternion_rpy(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
+    let q = nalgebra::UnitQuaternion::from_euler_angles(roll, pitch, yaw);
+    [q.i, q.j, q.k, q.w]
 }
 
 /// Whether a settled state counts as fallen: the base tilted by more than 0.5 rad, or the
@@ -285,18 +291,14 @@ pub fn sample_fall(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
         if !settled || !is_fallen(r) || success_state(r, &SITTING_JOINTS, &cfg.success) {
             continue;
         }
-        r.command = [0.0; 3];
-        r.command_timer = u64::MAX;
-        r.start_episode();
+        start_still(r);
         return Ok(());
     }
     match last_error {
         Some(e) => Err(e),
         None => {
             // Sixteen draws that all landed upright: start from the last one anyway.
-            r.command = [0.0; 3];
-            r.command_timer = u64::MAX;
-            r.start_episode();
+            start_still(r);
             Ok(())
         }
     }
@@ -342,9 +344,7 @@ pub fn sample_sitting(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError>
     r.sim.reset(shared, &q, &v)?;
     // Keep the contact state of the settled robot for the first observation's bookkeeping.
     r.sim.summary = summary;
-    r.command = [0.0; 3];
-    r.command_timer = u64::MAX;
-    r.start_episode();
+    start_still(r);
     Ok(())
 }
 
@@ -439,8 +439,8 @@ impl Task for Recovery {
     }
 
     fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
-        let (w, success) = self.settings(ctx);
-        evaluate_recovery(ctx, r, w, self.goal(), self.righting(), success)
+        let (_, success) = self.settings(ctx);
+        evaluate_recovery(self, ctx, r, self.goal(), success)
     }
 }
 

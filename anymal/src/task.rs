@@ -233,8 +233,6 @@ pub struct Proprio {
     pub prev_action: [f64; NJ],
     /// Joint targets applied during the last step (rad).
     pub targets: [f64; NJ],
-    /// Joint velocities before the last step (rad/s).
-    pub prev_joint_vel: [f64; NJ],
     /// Joint position errors `target − q` at the previous two control steps (newest first).
     pub hist_err: [[f64; NJ]; 2],
     /// Joint velocities at the previous two control steps (newest first).
@@ -251,7 +249,6 @@ impl Proprio {
             action: [0.0; NJ],
             prev_action: [0.0; NJ],
             targets: q,
-            prev_joint_vel: qd,
             hist_err: [[0.0; NJ]; 2],
             hist_vel: [qd; 2],
         }
@@ -265,7 +262,6 @@ impl Proprio {
         for j in 0..NJ {
             self.hist_err[0][j] = self.targets[j] - q[j];
             self.hist_vel[0][j] = qd[j];
-            self.prev_joint_vel[j] = qd[j];
         }
         self.prev_action = self.action;
         self.action = *a;
@@ -469,18 +465,24 @@ pub trait Task: Send + Sync + std::fmt::Debug {
     /// (already weighted and multiplied by the control period) into `terms` and returns
     /// the reward.
     fn reward(&self, ctx: &TaskCtx, r: &RobotState, terminated: bool, terms: &mut Terms) -> f64;
-    /// After the physics of a control step: judges it (termination once, then the reward) and
-    /// updates the task's state of the robot (term sums, metrics, and whatever else the task
-    /// keeps). The default does exactly that; tasks add their own bookkeeping around it.
+    /// After the physics of a control step: judges it and updates the task's state of the
+    /// robot. The default is [`judge`]; tasks that keep more state call it and add their own
+    /// bookkeeping.
     fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
-        let terminated = self.terminated(ctx, r);
-        let mut terms = Terms::default();
-        let reward = self.reward(ctx, r, terminated, &mut terms);
-        r.term_sums.add(&terms);
-        let command = r.command;
-        r.episode.record(&r.sim, command, reward);
-        Outcome { reward, terminated }
+        judge(self, ctx, r)
     }
+}
+
+/// The judgement every task makes of a control step: termination (once), the reward and its
+/// terms (added to the robot's term sums), and the step's episode metrics.
+pub fn judge<T: Task + ?Sized>(task: &T, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
+    let terminated = task.terminated(ctx, r);
+    let mut terms = Terms::default();
+    let reward = task.reward(ctx, r, terminated, &mut terms);
+    r.term_sums.add(&terms);
+    let command = r.command;
+    r.episode.record(&r.sim, command, reward);
+    Outcome { reward, terminated }
 }
 
 /// Writes `x` as f32 into `out[*k]` and advances `k`.

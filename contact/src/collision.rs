@@ -483,17 +483,37 @@ impl CollisionModel {
                 dropped += 1;
             }
         };
+        // With self-collision pairs every shape's world placement is needed: compute each once
+        // per call (on the stack, up to 64 shapes) for both phases. Without pairs the ground
+        // phase forms a shape's rotation only when its bounding sphere is near the ground.
+        const MAX_CACHED: usize = 64;
+        let mut cache = [SE3::identity(); MAX_CACHED];
+        let cached = !self.pairs.is_empty() && self.shapes.len() <= MAX_CACHED;
+        if cached {
+            for (c, s) in cache.iter_mut().zip(&self.shapes) {
+                *c = s.world_placement(&o_m_i[s.joint]);
+            }
+        }
         match ground {
             Ground::None => {}
             Ground::Plane(plane) => {
                 for (si, s) in self.shapes.iter().enumerate() {
-                    // Bounding-sphere test on the shape centre before forming its rotation.
+                    // Bounding-sphere test on the shape centre before forming its rotation
+                    // (`compose` computes the same centre, so both paths agree to the bit).
                     let body = &o_m_i[s.joint];
-                    let centre = body.act_point(&s.placement.translation);
+                    let centre = if cached {
+                        cache[si].translation
+                    } else {
+                        body.act_point(&s.placement.translation)
+                    };
                     if plane.signed_distance(&centre) - s.bounding_radius > self.margin {
                         continue;
                     }
-                    let w = SE3::new(body.rotation * s.placement.rotation, centre);
+                    let w = if cached {
+                        cache[si]
+                    } else {
+                        SE3::new(body.rotation * s.placement.rotation, centre)
+                    };
                     plane_contacts(
                         s,
                         &w,
@@ -520,7 +540,11 @@ impl CollisionModel {
             }
             Ground::HeightField(hf) => {
                 for (si, s) in self.shapes.iter().enumerate() {
-                    let w = s.world_placement(&o_m_i[s.joint]);
+                    let w = if cached {
+                        cache[si]
+                    } else {
+                        s.world_placement(&o_m_i[s.joint])
+                    };
                     heightfield_contacts(
                         s,
                         &w,
@@ -543,15 +567,6 @@ impl CollisionModel {
                         },
                     );
                 }
-            }
-        }
-        // World placements of the shapes, once per call (on the stack for up to 64 shapes).
-        const MAX_CACHED: usize = 64;
-        let mut cache = [SE3::identity(); MAX_CACHED];
-        let cached = !self.pairs.is_empty() && self.shapes.len() <= MAX_CACHED;
-        if cached {
-            for (c, s) in cache.iter_mut().zip(&self.shapes) {
-                *c = s.world_placement(&o_m_i[s.joint]);
             }
         }
         for &(a, b) in &self.pairs {

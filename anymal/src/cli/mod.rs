@@ -180,15 +180,7 @@ pub fn parse_task(s: &str) -> Result<TaskKind> {
 /// locomotion), then the file; the command line overrides come after.
 pub fn load_config(file: Option<&PathBuf>, task: Option<TaskKind>) -> Result<Config> {
     match file {
-        Some(p) => {
-            let text = std::fs::read_to_string(p)
-                .with_context(|| format!("cannot read config file {}", p.display()))?;
-            Ok(Config::from_toml_for(
-                &text,
-                &p.display().to_string(),
-                task,
-            )?)
-        }
+        Some(p) => Ok(Config::from_file_for(p, task)?),
         None => Ok(Config::for_task(task.unwrap_or_default())),
     }
 }

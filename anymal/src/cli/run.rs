@@ -276,11 +276,7 @@ pub fn resolve_or_shipped(source: Option<&Path>, task: Option<&str>) -> Result<S
         Some(p) => {
             let src = resolve(p)?;
             if let Some(t) = task {
-                let want = if t == "high-speed" {
-                    anymal::config::TaskKind::Locomotion
-                } else {
-                    parse_task(t)?
-                };
+                let want = parse_task(t)?;
                 if src.config.task != want {
                     bail!(
                         "{} is a `{}` policy, not `{t}`",
@@ -292,12 +288,17 @@ pub fn resolve_or_shipped(source: Option<&Path>, task: Option<&str>) -> Result<S
             Ok(src)
         }
         None => {
+            // A shipped policy by name (a task name, or another name the manifest lists).
             let name = task.unwrap_or("locomotion");
-            if name != "high-speed" {
-                parse_task(name)?;
-            }
             let dir = anymal::shipped::policies_dir();
-            let s = anymal::shipped::load(&dir, name)?;
+            let s = match anymal::shipped::load(&dir, name) {
+                Err(anymal::shipped::ShippedError::Unknown { .. })
+                    if anymal::config::TaskKind::parse(name).is_none() =>
+                {
+                    return Err(parse_task(name).unwrap_err());
+                }
+                other => other?,
+            };
             Ok(Source {
                 run_dir: PathBuf::from("."),
                 policy_file: s.policy_file,
