@@ -407,6 +407,13 @@ pub struct SelfRightingConfig {
     pub kfe_range: f64,
     /// Longest settling of a drop (s); it ends earlier once the robot is at rest.
     pub settle_s: f64,
+    /// Training curriculum over the falls (random orientation only): at training iteration
+    /// `i` the base of a drop is tilted by at most
+    /// `start_tilt + (π − start_tilt) min(1, i / tilt_iterations)` from upright (uniformly
+    /// over orientations within that tilt), so that the policy learns to right small tilts
+    /// before it meets the back. Evaluation, `play` and `tilt_iterations = 0` draw from all
+    /// orientations.
+    pub curriculum: FallCurriculum,
     /// Success state (the sitting configuration).
     pub success: SuccessConfig,
     /// Costs.
@@ -421,9 +428,42 @@ impl Default for SelfRightingConfig {
             hfe_range: 1.6,
             kfe_range: 2.7,
             settle_s: 1.0,
+            curriculum: FallCurriculum::default(),
             success: SuccessConfig::default(),
             costs: RecoveryCosts::default(),
         }
+    }
+}
+
+/// The schedule of the largest base tilt of the training falls (see
+/// [`SelfRightingConfig::curriculum`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct FallCurriculum {
+    /// Largest tilt at the first iteration (rad, in `[0, π]`).
+    pub start_tilt: f64,
+    /// Iterations over which the largest tilt grows linearly to π (0: no curriculum).
+    pub tilt_iterations: u64,
+}
+
+impl Default for FallCurriculum {
+    fn default() -> Self {
+        Self {
+            start_tilt: std::f64::consts::FRAC_PI_2,
+            tilt_iterations: 150,
+        }
+    }
+}
+
+impl FallCurriculum {
+    /// The largest tilt of the falls drawn at training iteration `iteration` (rad).
+    pub fn max_tilt(&self, iteration: u64) -> f64 {
+        let pi = std::f64::consts::PI;
+        if self.tilt_iterations == 0 {
+            return pi;
+        }
+        let t = (iteration as f64 / self.tilt_iterations as f64).min(1.0);
+        self.start_tilt + (pi - self.start_tilt) * t
     }
 }
 
@@ -458,7 +498,7 @@ impl Default for StandUpConfig {
             },
             costs: RecoveryCosts {
                 height: 3.0,
-                joint_position: 0.5,
+                joint_position: 1.0,
                 ..RecoveryCosts::default()
             },
         }
@@ -561,7 +601,7 @@ impl Config {
                     c.train.exploration_correlation = 0.97;
                     c.train.policy.init_std = 1.0;
                 }
-                c.train.max_iterations = if self_righting { 400 } else { 250 };
+                c.train.max_iterations = if self_righting { 300 } else { 500 };
                 c.eval.episode_s = c.env.episode_s;
                 c.eval.every = 25;
                 c.eval.episodes = 64;
@@ -812,6 +852,13 @@ impl Config {
             return Err(bad(
                 "self_righting.settle_s",
                 format!("expected a positive duration, got {}", sr.settle_s),
+            ));
+        }
+        let tilt = sr.curriculum.start_tilt;
+        if !(tilt.is_finite() && (0.0..=std::f64::consts::PI).contains(&tilt)) {
+            return Err(bad(
+                "self_righting.curriculum.start_tilt",
+                format!("expected an angle in [0, pi] rad, got {tilt}"),
             ));
         }
         if self.train.steps_per_env == 0 {

@@ -110,6 +110,7 @@ impl AnymalEnv {
         let ctx = TaskCtx {
             shared,
             curriculum: config.curriculum.factor(0),
+            training_iteration: None,
             config,
         };
         let episode_steps = ctx.episode_steps();
@@ -328,6 +329,7 @@ impl VecEnv for AnymalEnv {
 
     fn on_iteration(&mut self, iteration: u64) {
         self.ctx.curriculum = self.ctx.config.curriculum.factor(iteration);
+        self.ctx.training_iteration = Some(iteration);
     }
 
     fn log_scalars(&mut self, out: &mut Scalars) {

@@ -201,6 +201,23 @@ fn random_quaternion(r: &mut RobotState) -> [f64; 4] {
     ]
 }
 
+/// Quaternion `(x, y, z, w)` of a rotation drawn uniformly among those that tilt the base z
+/// axis by at most `max_tilt` from the world z axis: the axis direction uniform on that cap of
+/// the sphere (`cos θ` uniform in `[cos max_tilt, 1]`, azimuth uniform) composed with a uniform
+/// rotation about the base z axis. With `max_tilt = π` this is the uniform distribution over
+/// rotations.
+fn tilted_quaternion(r: &mut RobotState, max_tilt: f64) -> [f64; 4] {
+    use nalgebra::{UnitQuaternion, Vector3};
+    let cos_t = r.rng.random_range(max_tilt.cos()..=1.0);
+    let tilt = cos_t.clamp(-1.0, 1.0).acos();
+    let azimuth = r.rng.random_range(-PI..PI);
+    let yaw = r.rng.random_range(-PI..PI);
+    let axis = Vector3::new(-azimuth.sin(), azimuth.cos(), 0.0);
+    let q = UnitQuaternion::from_scaled_axis(axis * tilt)
+        * UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
+    [q.i, q.j, q.k, q.w]
+}
+
 /// Quaternion `(x, y, z, w)` of `R_z(yaw) R_y(pitch) R_x(roll)`.
 fn quaternion_rpy(roll: f64, pitch: f64, yaw: f64) -> [f64; 4] {
     let q = nalgebra::UnitQuaternion::from_euler_angles(roll, pitch, yaw);
@@ -228,7 +245,11 @@ pub fn sample_fall(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
     let min_steps = ((0.3 / dt).ceil() as usize).min(max_steps);
     let mut last_error = None;
     for _attempt in 0..16 {
+        let max_tilt = ctx
+            .training_iteration
+            .map_or(PI, |i| cfg.curriculum.max_tilt(i));
         let quat = match cfg.orientation {
+            FallOrientation::Random if max_tilt < PI => tilted_quaternion(r, max_tilt),
             FallOrientation::Random => random_quaternion(r),
             FallOrientation::Back => {
                 let yaw = r.rng.random_range(-PI..PI);

@@ -19,6 +19,10 @@ pub struct TaskCtx {
     pub config: Config,
     /// Curriculum factor of the regularizing costs (in `(0, 1]`).
     pub curriculum: f64,
+    /// The training iteration when the environment is trained (set by the trainer through
+    /// `VecEnv::on_iteration`); `None` in evaluation and replays, which draw their starts from
+    /// the full distribution.
+    pub training_iteration: Option<u64>,
 }
 
 impl TaskCtx {
