@@ -73,6 +73,11 @@ pub struct EnvConfig {
     pub reset_joint_noise: f64,
     /// Amplitude of the uniform base-velocity perturbation at reset (m/s and rad/s).
     pub reset_velocity_noise: f64,
+    /// Spread the episode ends in training: when the trainer starts (its first
+    /// `VecEnv::on_iteration`), each robot's current episode gets a time limit drawn uniformly
+    /// in `[1, episode steps]`; later episodes have the full length. For tasks without
+    /// terminations (the recovery tasks), whose robots would otherwise all reset together.
+    pub stagger_episodes: bool,
 }
 
 impl Default for EnvConfig {
@@ -89,6 +94,7 @@ impl Default for EnvConfig {
             min_base_height: 0.35,
             reset_joint_noise: 0.1,
             reset_velocity_noise: 0.2,
+            stagger_episodes: false,
         }
     }
 }
@@ -586,6 +592,7 @@ impl Config {
                 let self_righting = task == TaskKind::SelfRighting;
                 c.env.episode_s = if self_righting { 4.0 } else { 3.0 };
                 c.env.self_collision = true;
+                c.env.stagger_episodes = true;
                 c.env.action_scale = if self_righting { 2.5 } else { 0.5 };
                 c.curriculum = CurriculumConfig {
                     initial: 0.3,

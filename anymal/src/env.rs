@@ -12,7 +12,7 @@ use crate::sim::{RobotSim, SimShared};
 use crate::task::{Outcome, RobotState, Task, TaskCtx};
 use crate::terrain::Terrain;
 use contact::WorldSettings;
-use rand::SeedableRng;
+use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 use rl::env::{Scalars, StepBuffers, VecEnv};
@@ -248,7 +248,7 @@ fn step_robot(
             terminated: true,
         }
     };
-    let truncated = !terminated && r.steps >= episode_steps;
+    let truncated = !terminated && r.steps >= r.truncate_at.unwrap_or(episode_steps);
     if terminated || truncated {
         if ok {
             task.observe(ctx, r, noisy, final_obs);
@@ -329,7 +329,16 @@ impl VecEnv for AnymalEnv {
 
     fn on_iteration(&mut self, iteration: u64) {
         self.ctx.curriculum = self.ctx.config.curriculum.factor(iteration);
+        let first = self.ctx.training_iteration.is_none();
         self.ctx.training_iteration = Some(iteration);
+        if first && self.ctx.config.env.stagger_episodes {
+            // Without terminations every robot would reset at the same step forever, and each
+            // iteration's batch would hold one slice of the episode only.
+            let n = self.episode_steps;
+            for r in &mut self.robots {
+                r.truncate_at = Some(r.rng.random_range(1..=n));
+            }
+        }
     }
 
     fn log_scalars(&mut self, out: &mut Scalars) {

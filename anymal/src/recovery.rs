@@ -206,12 +206,12 @@ fn random_quaternion(r: &mut RobotState) -> [f64; 4] {
 /// the sphere (`cos θ` uniform in `[cos max_tilt, 1]`, azimuth uniform) composed with a uniform
 /// rotation about the base z axis. With `max_tilt = π` this is the uniform distribution over
 /// rotations.
-fn tilted_quaternion(r: &mut RobotState, max_tilt: f64) -> [f64; 4] {
+pub fn tilted_quaternion(rng: &mut impl rand::Rng, max_tilt: f64) -> [f64; 4] {
     use nalgebra::{UnitQuaternion, Vector3};
-    let cos_t = r.rng.random_range(max_tilt.cos()..=1.0);
+    let cos_t = rng.random_range(max_tilt.cos()..=1.0);
     let tilt = cos_t.clamp(-1.0, 1.0).acos();
-    let azimuth = r.rng.random_range(-PI..PI);
-    let yaw = r.rng.random_range(-PI..PI);
+    let azimuth = rng.random_range(-PI..PI);
+    let yaw = rng.random_range(-PI..PI);
     let axis = Vector3::new(-azimuth.sin(), azimuth.cos(), 0.0);
     let q = UnitQuaternion::from_scaled_axis(axis * tilt)
         * UnitQuaternion::from_euler_angles(0.0, 0.0, yaw);
@@ -249,7 +249,7 @@ pub fn sample_fall(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
             .training_iteration
             .map_or(PI, |i| cfg.curriculum.max_tilt(i));
         let quat = match cfg.orientation {
-            FallOrientation::Random if max_tilt < PI => tilted_quaternion(r, max_tilt),
+            FallOrientation::Random if max_tilt < PI => tilted_quaternion(&mut r.rng, max_tilt),
             FallOrientation::Random => random_quaternion(r),
             FallOrientation::Back => {
                 let yaw = r.rng.random_range(-PI..PI);

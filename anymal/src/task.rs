@@ -369,6 +369,10 @@ pub struct RobotState {
     /// An estimate of the base height used in place of the true height by observations
     /// (the learned height estimator of the recovery controller); `None`: the true height.
     pub height_estimate: Option<f64>,
+    /// A shorter time limit (control steps) for the current episode only; cleared when the
+    /// next episode starts. Set once at the start of training when `env.stagger_episodes` is
+    /// on, so that the episode ends of the robots spread over the episode length.
+    pub truncate_at: Option<u64>,
 }
 
 impl RobotState {
@@ -388,6 +392,7 @@ impl RobotState {
             last_episode: None,
             episodes_done: 0,
             height_estimate: None,
+            truncate_at: None,
         }
     }
 
@@ -395,6 +400,7 @@ impl RobotState {
     /// histories hold the initial joint state, the targets the initial joint positions.
     pub fn start_episode(&mut self) {
         self.steps = 0;
+        self.truncate_at = None;
         self.proprio = Proprio::start(self.sim.joint_pos(), self.sim.joint_vel());
         self.gait = Gait::default();
         self.hold = Hold::default();

@@ -351,3 +351,83 @@ fn the_recovery_defaults_turn_on_self_collision() {
         .to_string();
     assert!(e.contains("stand_up.success.hold_s"), "{e}");
 }
+
+#[test]
+fn the_fall_curriculum_grows_the_tilt_and_evaluation_draws_every_orientation() {
+    use anymal::config::FallCurriculum;
+    use anymal::recovery::tilted_quaternion;
+    use rand::SeedableRng;
+    use std::f64::consts::{FRAC_PI_2, PI};
+    let c = FallCurriculum {
+        start_tilt: FRAC_PI_2,
+        tilt_iterations: 100,
+    };
+    assert_eq!(c.max_tilt(0), FRAC_PI_2);
+    assert!((c.max_tilt(50) - 0.75 * PI).abs() < 1e-12);
+    assert_eq!(c.max_tilt(100), PI);
+    assert_eq!(c.max_tilt(1000), PI);
+    let off = FallCurriculum {
+        tilt_iterations: 0,
+        ..c
+    };
+    assert_eq!(off.max_tilt(0), PI);
+
+    // Drawn orientations stay within the tilt; with pi the body z axis is uniform on the
+    // sphere (cos of the tilt uniform in [-1, 1]: mean 0, mean square 1/3).
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+    let tilt_of = |q: [f64; 4]| {
+        let q = nalgebra::UnitQuaternion::from_quaternion(nalgebra::Quaternion::new(
+            q[3], q[0], q[1], q[2],
+        ));
+        (q * nalgebra::Vector3::z()).z.clamp(-1.0, 1.0).acos()
+    };
+    for max in [0.3, FRAC_PI_2, 2.5] {
+        let mut largest: f64 = 0.0;
+        for _ in 0..2000 {
+            largest = largest.max(tilt_of(tilted_quaternion(&mut rng, max)));
+        }
+        assert!(
+            largest <= max + 1e-9 && largest > max - 0.05,
+            "{max}: {largest}"
+        );
+    }
+    let n = 20000;
+    let (mut m1, mut m2) = (0.0, 0.0);
+    for _ in 0..n {
+        let c = tilt_of(tilted_quaternion(&mut rng, PI)).cos();
+        m1 += c / n as f64;
+        m2 += c * c / n as f64;
+    }
+    assert!(
+        m1.abs() < 0.02 && (m2 - 1.0 / 3.0).abs() < 0.02,
+        "{m1} {m2}"
+    );
+
+    // The environment draws from the curriculum only once the trainer has set an iteration:
+    // an evaluation environment (no iteration) meets backs; a first training iteration with
+    // a start of 0.6 rad does not.
+    let mut cfg = Config::for_task(TaskKind::SelfRighting);
+    cfg.env.num_envs = 16;
+    cfg.self_righting.curriculum = FallCurriculum {
+        start_tilt: 0.6,
+        tilt_iterations: 100,
+    };
+    let task = anymal::tasks::make(cfg.task, &cfg).unwrap();
+    let mut e = AnymalEnv::new(cfg, task, false).unwrap();
+    let mut b = Bufs::new(16, e.obs_dim());
+    e.reset(11, &mut b.obs);
+    let upside_down = |e: &AnymalEnv| {
+        e.robots()
+            .iter()
+            .filter(|r| costs::tilt(r.sim.kin.gravity_base) > 2.3)
+            .count()
+    };
+    assert!(upside_down(&e) >= 2, "evaluation starts include backs");
+    e.on_iteration(0);
+    e.reset(11, &mut b.obs);
+    assert_eq!(
+        upside_down(&e),
+        0,
+        "the first curriculum falls are never on the back"
+    );
+}
