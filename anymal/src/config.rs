@@ -593,7 +593,7 @@ impl Config {
                 c.env.episode_s = if self_righting { 4.0 } else { 3.0 };
                 c.env.self_collision = true;
                 c.env.stagger_episodes = true;
-                c.env.action_scale = if self_righting { 2.5 } else { 0.5 };
+                c.env.action_scale = if self_righting { 1.0 } else { 0.5 };
                 c.curriculum = CurriculumConfig {
                     initial: 0.3,
                     rate: 0.997,
@@ -601,13 +601,9 @@ impl Config {
                 c.train.ppo.gamma = 0.995;
                 // Rolling over needs exploration: keep the action noise from collapsing.
                 c.train.ppo.entropy_coef = 0.01;
-                if self_righting {
-                    // Independent 100 Hz noise never rolls the robot off its back (0 of 64
-                    // back falls with ±1.5 rad targets held 0.1-0.3 s); swings of 2-3 rad that
-                    // persist for 0.25-0.5 s do, a few percent of the time (docs/results.md).
-                    c.train.exploration_correlation = 0.97;
-                    c.train.policy.init_std = 1.0;
-                }
+                // Self-righting keeps independent noise of std 0.5 (train.exploration_correlation
+                // = 0.97 with std 1.0 and action scale 2.5 did worse: 0 % evaluation success
+                // after 75 iterations against 11-22 %, docs/results.md).
                 c.train.max_iterations = if self_righting { 300 } else { 500 };
                 c.eval.episode_s = c.env.episode_s;
                 c.eval.every = 25;

@@ -431,3 +431,56 @@ fn the_fall_curriculum_grows_the_tilt_and_evaluation_draws_every_orientation() {
         "the first curriculum falls are never on the back"
     );
 }
+
+#[test]
+fn training_staggers_the_first_episode_ends_and_evaluation_does_not() {
+    let n = 16;
+    let mut c = Config::for_task(TaskKind::StandUp);
+    assert!(c.env.stagger_episodes, "on for the recovery tasks");
+    assert!(!Config::for_task(TaskKind::Locomotion).env.stagger_episodes);
+    c.env.num_envs = n;
+    c.env.episode_s = 0.2;
+    let task = anymal::tasks::make(c.task, &c).unwrap();
+    let mut e = AnymalEnv::new(c, task, true).unwrap();
+    let steps = e.episode_steps() as usize;
+    assert_eq!(steps, 20);
+    let mut b = Bufs::new(n, e.obs_dim());
+    e.reset(4, &mut b.obs);
+    // The trainer's first iteration: each robot's first episode gets a limit in [1, 20].
+    e.on_iteration(0);
+    let zero = vec![0.0f32; n * 12];
+    let mut first_end = vec![0usize; n];
+    for k in 1..=2 * steps {
+        b.step(&mut e, &zero);
+        for i in 0..n {
+            if b.trunc[i] && first_end[i] == 0 {
+                first_end[i] = k;
+            }
+        }
+    }
+    assert!(
+        first_end.iter().all(|&k| (1..=steps).contains(&k)),
+        "{first_end:?}"
+    );
+    let mut distinct = first_end.clone();
+    distinct.sort_unstable();
+    distinct.dedup();
+    assert!(distinct.len() >= 6, "spread: {first_end:?}");
+    // Later episodes have the full length; a second call does not stagger again.
+    e.on_iteration(1);
+    for r in e.robots() {
+        assert_eq!(r.truncate_at, None);
+    }
+    for k in 1..=steps {
+        b.step(&mut e, &zero);
+        for i in 0..n {
+            if b.trunc[i] {
+                assert_eq!(
+                    (k + 2 * steps - first_end[i]) % steps,
+                    0,
+                    "robot {i}: full-length episodes after the first"
+                );
+            }
+        }
+    }
+}
