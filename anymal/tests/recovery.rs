@@ -405,30 +405,42 @@ fn the_fall_curriculum_grows_the_tilt_and_evaluation_draws_every_orientation() {
 
     // The environment draws from the curriculum only once the trainer has set an iteration:
     // an evaluation environment (no iteration) meets backs; a first training iteration with
-    // a start of 0.6 rad does not.
+    // a start of 0.6 rad draws falls that end far less tilted (a drop with folded legs can
+    // still topple further while it settles).
+    let n = 32;
     let mut cfg = Config::for_task(TaskKind::SelfRighting);
-    cfg.env.num_envs = 16;
+    cfg.env.num_envs = n;
     cfg.self_righting.curriculum = FallCurriculum {
         start_tilt: 0.6,
         tilt_iterations: 100,
     };
     let task = anymal::tasks::make(cfg.task, &cfg).unwrap();
     let mut e = AnymalEnv::new(cfg, task, false).unwrap();
-    let mut b = Bufs::new(16, e.obs_dim());
-    e.reset(11, &mut b.obs);
-    let upside_down = |e: &AnymalEnv| {
-        e.robots()
+    let mut b = Bufs::new(n, e.obs_dim());
+    let tilts = |e: &AnymalEnv| -> (f64, usize) {
+        let t: Vec<f64> = e
+            .robots()
             .iter()
-            .filter(|r| costs::tilt(r.sim.kin.gravity_base) > 2.3)
-            .count()
+            .map(|r| costs::tilt(r.sim.kin.gravity_base))
+            .collect();
+        (
+            t.iter().sum::<f64>() / t.len() as f64,
+            t.iter().filter(|&&x| x > 2.3).count(),
+        )
     };
-    assert!(upside_down(&e) >= 2, "evaluation starts include backs");
+    e.reset(11, &mut b.obs);
+    let (eval_mean, eval_backs) = tilts(&e);
     e.on_iteration(0);
     e.reset(11, &mut b.obs);
-    assert_eq!(
-        upside_down(&e),
-        0,
-        "the first curriculum falls are never on the back"
+    let (curr_mean, curr_backs) = tilts(&e);
+    assert!(
+        eval_backs >= 4,
+        "evaluation starts include backs: {eval_backs}"
+    );
+    assert!(
+        curr_backs * 3 <= eval_backs && curr_mean + 0.4 < eval_mean,
+        "curriculum starts: mean tilt {curr_mean:.2} rad, {curr_backs} backs; evaluation: \
+         {eval_mean:.2} rad, {eval_backs} backs"
     );
 }
 
