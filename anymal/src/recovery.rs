@@ -162,13 +162,9 @@ pub fn recovery_reward(
 
 /// Judges a recovery step ([`judge`]: never terminal), then records its end state and
 /// updates the success hold.
-fn evaluate_recovery(
-    task: &Recovery,
-    ctx: &TaskCtx,
-    r: &mut RobotState,
-    goal: &[f64; NJ],
-    success: &SuccessConfig,
-) -> Outcome {
+fn evaluate_recovery(task: &Recovery, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
+    let (_, success) = task.settings(ctx);
+    let goal = task.goal();
     let outcome = judge(task, ctx, r);
     let dt = ctx.dt();
     let end = end_state(r, goal);
@@ -244,10 +240,10 @@ pub fn sample_fall(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
     let max_steps = (cfg.settle_s / dt).ceil().max(1.0) as usize;
     let min_steps = ((0.3 / dt).ceil() as usize).min(max_steps);
     let mut last_error = None;
+    let max_tilt = ctx
+        .training_iteration
+        .map_or(PI, |i| cfg.curriculum.max_tilt(i));
     for _attempt in 0..16 {
-        let max_tilt = ctx
-            .training_iteration
-            .map_or(PI, |i| cfg.curriculum.max_tilt(i));
         let quat = match cfg.orientation {
             FallOrientation::Random if max_tilt < PI => tilted_quaternion(&mut r.rng, max_tilt),
             FallOrientation::Random => random_quaternion(r),
@@ -460,8 +456,7 @@ impl Task for Recovery {
     }
 
     fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
-        let (_, success) = self.settings(ctx);
-        evaluate_recovery(self, ctx, r, self.goal(), success)
+        evaluate_recovery(self, ctx, r)
     }
 }
 
