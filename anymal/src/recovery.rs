@@ -41,7 +41,7 @@ use crate::task::{
     judge, place_on_ground, EndState, Outcome, RobotState, Task, TaskCtx, Term, Terms,
 };
 use rand::RngExt;
-use std::f64::consts::{PI, TAU};
+use std::f64::consts::PI;
 
 /// Observation width of the self-righting task.
 pub const SELF_RIGHTING_OBS_DIM: usize = 90;
@@ -183,20 +183,6 @@ fn start_still(r: &mut RobotState) {
     r.start_episode();
 }
 
-/// Quaternion `(x, y, z, w)` of a uniformly random rotation (Shoemake's method).
-fn random_quaternion(r: &mut RobotState) -> [f64; 4] {
-    let u1: f64 = r.rng.random();
-    let u2: f64 = r.rng.random();
-    let u3: f64 = r.rng.random();
-    let (a, b) = ((1.0 - u1).sqrt(), u1.sqrt());
-    [
-        a * (TAU * u2).sin(),
-        a * (TAU * u2).cos(),
-        b * (TAU * u3).sin(),
-        b * (TAU * u3).cos(),
-    ]
-}
-
 /// Quaternion `(x, y, z, w)` of a rotation drawn uniformly among those that tilt the base z
 /// axis by at most `max_tilt` from the world z axis: the axis direction uniform on that cap of
 /// the sphere (`cos θ` uniform in `[cos max_tilt, 1]`, azimuth uniform) composed with a uniform
@@ -245,8 +231,7 @@ pub fn sample_fall(ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
         .map_or(PI, |i| cfg.curriculum.max_tilt(i));
     for _attempt in 0..16 {
         let quat = match cfg.orientation {
-            FallOrientation::Random if max_tilt < PI => tilted_quaternion(&mut r.rng, max_tilt),
-            FallOrientation::Random => random_quaternion(r),
+            FallOrientation::Random => tilted_quaternion(&mut r.rng, max_tilt),
             FallOrientation::Back => {
                 let yaw = r.rng.random_range(-PI..PI);
                 let (roll, pitch) = (PI + r.noise(0.2), r.noise(0.2));
