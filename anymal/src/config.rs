@@ -90,6 +90,13 @@ pub struct EnvConfig {
     /// in `[1, episode steps]`; later episodes have the full length. For tasks without
     /// terminations (the recovery tasks), whose robots would otherwise all reset together.
     pub stagger_episodes: bool,
+    /// Convergence tolerance of the contact solver (the bisection method's Gauss-Seidel
+    /// sweeps stop when no impulse changes by more than this, in contact velocity).
+    #[schemars(extend("range" = "(0, 1]", "unit" = "m/s"))]
+    pub solver_tolerance: f64,
+    /// Most Gauss-Seidel sweeps of the contact solver per physics step.
+    #[schemars(extend("range" = "[1, 100000]"))]
+    pub solver_max_sweeps: usize,
 }
 
 impl Default for EnvConfig {
@@ -107,6 +114,8 @@ impl Default for EnvConfig {
             reset_joint_noise: 0.1,
             reset_velocity_noise: 0.2,
             stagger_episodes: false,
+            solver_tolerance: 1e-9,
+            solver_max_sweeps: 200,
         }
     }
 }
@@ -549,6 +558,9 @@ pub struct TeacherConfig {
     /// Programs a generation of the search (each played from 4 falls).
     #[schemars(extend("range" = "[8, 4096]"))]
     pub population: usize,
+    /// Whether the search starts from the roll program an earlier search found
+    /// (`anymal::teacher::RollProgram::prior`) instead of from scratch.
+    pub prior: bool,
     /// Generations of the roll stage (falls on the back, scored by the tilt reached).
     #[schemars(extend("range" = "[0, 1000]"))]
     pub roll_generations: usize,
@@ -561,6 +573,10 @@ pub struct TeacherConfig {
     /// Episodes each demonstration robot records.
     #[schemars(extend("range" = "[1, 1000]"))]
     pub demo_episodes: usize,
+    /// Recording rounds after the first in which the actor drives and the teacher labels
+    /// the states it visits (DAgger); each refits the actor on everything recorded.
+    #[schemars(extend("range" = "[0, 100]"))]
+    pub dagger_rounds: usize,
     /// Standard deviation of the Gaussian noise on the executed demonstration actions
     /// (action units; the recorded labels are noise-free).
     #[schemars(extend("range" = "[0, 10]"))]
@@ -581,10 +597,12 @@ impl Default for TeacherConfig {
         Self {
             enabled: true,
             population: 64,
-            roll_generations: 40,
-            task_generations: 40,
+            prior: true,
+            roll_generations: 10,
+            task_generations: 20,
             demo_robots: 256,
             demo_episodes: 2,
+            dagger_rounds: 0,
             demo_noise: 0.1,
             epochs: 30,
             minibatch: 1024,
@@ -788,12 +806,27 @@ impl Config {
                 // noise of std 0.3: docs/results.md).
                 c.train.max_iterations = if self_righting { 100 } else { 500 };
                 if self_righting {
+                    // The critic learns alone for 20 iterations before PPO moves the cloned
+                    // actor (docs/results.md: the first PPO update from the clone with an
+                    // untrained critic lost half its successes).
+                    c.train.actor_warmup_iterations = 20;
+                    c.train.checkpoint_every = 20;
+                    c.train.ppo.lr = 1e-4;
+                    c.train.ppo.schedule = rl::ppo::LrSchedule::Adaptive {
+                        desired_kl: 0.01,
+                        min_lr: 1e-6,
+                        max_lr: 1e-4,
+                    };
+                    // A fallen robot touches the ground with many bodies: the contact solver
+                    // stops at 1e-6 m/s instead of 1e-9 (1.5x faster on the teacher's states,
+                    // the same residuals; docs/benchmarks.md, "Per task").
+                    c.env.solver_tolerance = 1e-6;
                     c.self_righting.curriculum.tilt_iterations = 0;
                     c.train.policy.init_std = 0.1;
                     c.train.ppo.entropy_coef = 0.0;
                 }
                 c.eval.episode_s = c.env.episode_s;
-                c.eval.every = 25;
+                c.eval.every = if self_righting { 20 } else { 25 };
                 c.eval.episodes = 64;
             }
         }

@@ -169,7 +169,7 @@ impl AnymalEnv {
             dt: config.env.physics_dt,
             ..WorldSettings::default()
         };
-        let shared = SimShared::new(
+        let mut shared = SimShared::new(
             robot,
             terrain,
             config.env.friction,
@@ -177,6 +177,8 @@ impl AnymalEnv {
             config.env.decimation,
             config.env.self_collision,
         )?;
+        shared.solver.tolerance = config.env.solver_tolerance;
+        shared.solver.max_iterations = config.env.solver_max_sweeps;
         let actuator = config
             .actuator
             .build(NJ, config.env.physics_dt, config.train.seed)?;

@@ -41,6 +41,8 @@ pub struct SimShared {
     pub settings: WorldSettings,
     /// Physics steps per control step.
     pub decimation: usize,
+    /// Parameters of every robot's contact solver (the bisection method).
+    pub solver: contact::BisectionSettings,
 }
 
 impl SimShared {
@@ -82,6 +84,7 @@ impl SimShared {
             shape_leg,
             settings,
             decimation,
+            solver: contact::BisectionSettings::default(),
         })
     }
 
@@ -204,12 +207,17 @@ pub struct RobotSim {
 impl RobotSim {
     /// A robot of `shared`, driven by `actuator`, at the neutral configuration.
     pub fn new(shared: &SimShared, actuator: ActuatorModel) -> Result<Self, ContactError> {
-        let world = World::with_collision(
+        let mut world = World::with_collision(
             shared.model.clone(),
             shared.collision.clone(),
             shared.ground.clone(),
             shared.settings,
         )?;
+        if shared.solver != contact::BisectionSettings::default() {
+            world.set_solver(contact::Solver::Bisection(contact::BisectionSolver::new(
+                shared.solver,
+            )));
+        }
         let m = &shared.robot.model;
         Ok(Self {
             world,

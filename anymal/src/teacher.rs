@@ -10,12 +10,19 @@
 //!
 //! `a_j(t) = b_j + A_j sin(2π f t + φ_j)`,
 //!
-//! played from the start of the episode until the base is first upright (tilt under
-//! [`UPRIGHT_TILT`]), after which the teacher holds the sitting targets (action 0).
+//! played inside a small closed loop, the [`Teacher`]: the roll starts at the start of the
+//! episode, mirrored (left and right legs swapped) when the robot lies on the side the program
+//! does not prefer ([`RollProgram::side`]), and starts again on the other side when it has not
+//! righted the base within [`RollProgram::switch_s`]; once the base is upright (tilt under
+//! [`UPRIGHT_TILT`]) the teacher stands for [`RollProgram::stand_s`] (a front leg caught under
+//! the base comes free) and then holds the sitting targets (action 0); a sitting robot that
+//! tips over (tilt over [`REROLL_TILT`]) rolls again.
 //!
-//! The search is the cross-entropy method over `(b, A, φ, f)`: a diagonal Gaussian, `population`
-//! programs a generation, each played from [`FALLS_PER_PROGRAM`] settled falls, the best
-//! [`ELITE`] refit the mean and standard deviation. The first stage scores the roll (the
+//! The search is the cross-entropy method over `(b, A, φ, f, side, stand_s, switch_s)`: a
+//! diagonal Gaussian, `population` programs a generation, each played from
+//! [`FALLS_PER_PROGRAM`] settled falls, the best [`ELITE`] refit the mean and standard
+//! deviation. It starts from scratch or, by default, around [`RollProgram::prior`] (an earlier
+//! search's result) with [`PRIOR_SPREAD`] of the spread. The first stage scores the roll (the
 //! smallest tilt reached plus half the final tilt) from falls on the back; the second starts
 //! from its mean and scores the task (success time within the deadline, else the final tilt)
 //! from random falls. Cloning records the teacher from random falls with Gaussian noise on the
@@ -25,7 +32,7 @@
 use crate::config::{Config, FallOrientation, TaskKind};
 use crate::costs::tilt;
 use crate::env::{AnymalEnv, EnvError};
-use crate::robot::NJ;
+use crate::robot::{NJ, NOMINAL_JOINTS, SITTING_JOINTS};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -51,12 +58,18 @@ pub enum TeacherError {
 
 /// The tilt (rad) under which the base counts as upright and the teacher starts to sit.
 pub const UPRIGHT_TILT: f64 = 0.5;
+/// The tilt (rad) over which a sitting robot has fallen over again and the teacher rolls anew.
+pub const REROLL_TILT: f64 = 1.3;
 /// Settled falls each program of a generation is played from.
 pub const FALLS_PER_PROGRAM: usize = 4;
 /// Programs of a generation that refit the search distribution.
 pub const ELITE: usize = 8;
+/// The search's initial spread around [`RollProgram::prior`], relative to the spread of a
+/// search from scratch.
+pub const PRIOR_SPREAD: f64 = 0.3;
 
-/// An open-loop roll program: per joint an offset, an amplitude and a phase, one frequency.
+/// An open-loop roll program: per joint an offset, an amplitude and a phase, one frequency,
+/// and the side it prefers to roll to.
 #[derive(Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RollProgram {
     /// Offsets `b_j` (action units).
@@ -67,10 +80,52 @@ pub struct RollProgram {
     pub phase: [f64; NJ],
     /// Frequency `f` (Hz).
     pub frequency: f64,
+    /// The program is played mirrored (left and right legs swapped, HAA negated) when
+    /// `side * g_y < 0` at the start of a roll, `g_y` the lateral component of gravity in the
+    /// base frame: the sign of `side` is the side the program rolls best from; 0 never mirrors.
+    #[serde(default)]
+    pub side: f64,
+    /// Seconds the teacher holds the standing targets once upright before it sits: standing
+    /// lifts the base off a leg caught under it.
+    #[serde(default)]
+    pub stand_s: f64,
+    /// Seconds after which a roll that has not brought the base upright starts again on the
+    /// other side (mirrored the other way); 0 never switches.
+    #[serde(default)]
+    pub switch_s: f64,
+}
+
+/// The joint whose action the mirrored program plays for joint `j` (the same joint of the
+/// leg on the other side: LF and RF, LH and RH swap) and its sign (HAA flips: the left and
+/// right HAA axes and limits are mirror images; HFE and KFE keep their sign, as the sitting and
+/// nominal configurations show).
+pub fn mirror_joint(j: usize) -> (usize, f64) {
+    let k = (j + NJ / 2) % NJ;
+    (k, if j % 3 == 0 { -1.0 } else { 1.0 })
 }
 
 impl RollProgram {
-    const DIM: usize = 3 * NJ + 1;
+    const DIM: usize = 3 * NJ + 4;
+
+    /// The roll program an earlier search of this project found (the embedded defaults at
+    /// commit 298e598, seed 1: 40 generations on back falls, 40 on random falls), with the
+    /// side, standing and switching times chosen by hand evaluation (`side` 1, `stand_s`
+    /// 0.3 s, `switch_s` 1.5 s: 46 % of 256 random falls righted within 3 s, against 24 % for
+    /// the same roll never mirrored, standing or switching): the start of the search when
+    /// [`crate::config::TeacherConfig::prior`] is on.
+    pub fn prior() -> Self {
+        serde_json::from_str(include_str!("roll_prior.json")).expect("roll_prior.json parses")
+    }
+
+    fn params(&self) -> Vec<f64> {
+        let mut p = vec![0.0; Self::DIM];
+        for j in 0..NJ {
+            (p[3 * j], p[3 * j + 1], p[3 * j + 2]) =
+                (self.offset[j], self.amplitude[j], self.phase[j]);
+        }
+        p[3 * NJ..].copy_from_slice(&[self.frequency, self.side, self.stand_s, self.switch_s]);
+        p
+    }
 
     fn from_params(p: &[f64]) -> Self {
         let mut r = RollProgram {
@@ -78,6 +133,9 @@ impl RollProgram {
             amplitude: [0.0; NJ],
             phase: [0.0; NJ],
             frequency: p[3 * NJ],
+            side: p[3 * NJ + 1],
+            stand_s: p[3 * NJ + 2],
+            switch_s: p[3 * NJ + 3],
         };
         for j in 0..NJ {
             r.offset[j] = p[3 * j];
@@ -87,23 +145,128 @@ impl RollProgram {
         r
     }
 
-    /// The program's action for joint `j` at time `t` (s) since the episode start.
+    /// The program's action for joint `j` at time `t` (s) since the start of the roll.
     pub fn action(&self, j: usize, t: f64) -> f64 {
         self.offset[j] + self.amplitude[j] * (2.0 * PI * self.frequency * t + self.phase[j]).sin()
     }
 
-    /// The teacher's actions for a robot at time `t` (s) since its episode start, given
-    /// whether its base has been upright in this episode: then it sits (all zero, the
-    /// sitting targets). Not the sitting angle a whole turn away where a roll left HFE or KFE
-    /// a turn off: that target (2π) lies beyond the action clip (±4), and the search found
-    /// fewer successes with it (stage 2 of the default search: 31-35 of 256 plays at
-    /// generations 7-10 against 48-70 at generations 3-5 with plain sitting).
-    pub fn teacher(&self, t: f64, upright: bool, out: &mut [f32]) {
+    /// The mirrored program's action for joint `j` at time `t` ([`mirror_joint`]).
+    pub fn mirrored_action(&self, j: usize, t: f64) -> f64 {
+        let (k, sign) = mirror_joint(j);
+        sign * self.action(k, t)
+    }
+
+    /// Whether a roll that starts with gravity `g` in the base frame plays the mirrored
+    /// program ([`RollProgram::side`]).
+    pub fn mirror_for(&self, g: &[f64; 3]) -> bool {
+        self.side * g[1] < 0.0
+    }
+}
+
+/// What the teacher of one robot is doing: rolling (since control step `start` of the
+/// episode, mirrored or not) or sitting.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Phase {
+    /// Playing the program from episode step `start`.
+    Roll {
+        /// Episode control step at which this roll started.
+        start: u64,
+        /// Whether the mirrored program plays.
+        mirror: bool,
+    },
+    /// Sitting down since episode step `start`: first standing ([`RollProgram::stand_s`]),
+    /// then holding the sitting targets (action 0).
+    Sit {
+        /// Episode control step at which the robot was first upright in this phase.
+        start: u64,
+    },
+}
+
+/// The teacher's closed loop around the program, for one robot. It rolls from the start of
+/// the episode (mirrored or not, [`RollProgram::mirror_for`]); once the base is upright (tilt
+/// under [`UPRIGHT_TILT`]) it sits, holding the sitting targets (action 0); when a sitting
+/// robot has fallen over again (tilt over [`REROLL_TILT`]) it starts a new roll. Not the
+/// sitting angle a whole turn away where a roll left HFE or KFE a turn off: that target (2π)
+/// lies beyond the action clip (±4), and the search found fewer successes with it (stage 2
+/// of the default search: 31-35 of 256 plays at generations 7-10 against 48-70 at
+/// generations 3-5 with plain sitting).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Teacher {
+    phase: Option<Phase>,
+    /// The actions whose targets are the nominal stance.
+    stand: [f64; NJ],
+}
+
+impl Teacher {
+    /// A teacher for a task whose targets are `sitting + action_scale * action`.
+    pub fn new(action_scale: f64) -> Self {
+        let mut stand = [0.0; NJ];
+        for (j, s) in stand.iter_mut().enumerate() {
+            *s = (NOMINAL_JOINTS[j] - SITTING_JOINTS[j]) / action_scale;
+        }
+        Self { phase: None, stand }
+    }
+
+    /// The current phase (`None` before the first action of the episode).
+    pub fn phase(&self) -> Option<Phase> {
+        self.phase
+    }
+
+    /// Forgets the episode (call when the robot is reset).
+    pub fn reset(&mut self) {
+        self.phase = None;
+    }
+
+    /// The actions at control step `step` of the episode (each `dt` s long) for a robot whose
+    /// base sees gravity `g`; with `sit` false the teacher never sits (the roll stage of the
+    /// search).
+    pub fn act(
+        &mut self,
+        program: &RollProgram,
+        step: u64,
+        dt: f64,
+        g: &[f64; 3],
+        sit: bool,
+        out: &mut [f32],
+    ) {
+        let up = tilt(*g);
+        let roll = Phase::Roll {
+            start: step,
+            mirror: program.mirror_for(g),
+        };
+        let phase = match self.phase {
+            None => roll,
+            Some(Phase::Roll { .. }) if sit && up < UPRIGHT_TILT => Phase::Sit { start: step },
+            Some(Phase::Sit { .. }) if up > REROLL_TILT => roll,
+            Some(Phase::Roll { start, mirror })
+                if program.switch_s > 0.0
+                    && step.saturating_sub(start) as f64 * dt >= program.switch_s =>
+            {
+                Phase::Roll {
+                    start: step,
+                    mirror: !mirror,
+                }
+            }
+            Some(p) => p,
+        };
+        self.phase = Some(phase);
         for (j, a) in out.iter_mut().enumerate() {
-            *a = if upright {
-                0.0
-            } else {
-                self.action(j, t) as f32
+            *a = match phase {
+                Phase::Sit { start } => {
+                    if (step.saturating_sub(start) as f64) * dt < program.stand_s {
+                        self.stand[j] as f32
+                    } else {
+                        0.0
+                    }
+                }
+                Phase::Roll { start, mirror } => {
+                    let t = step.saturating_sub(start) as f64 * dt;
+                    if mirror {
+                        program.mirrored_action(j, t) as f32
+                    } else {
+                        program.action(j, t) as f32
+                    }
+                }
             };
         }
     }
@@ -159,13 +322,14 @@ impl Batch {
     }
 }
 
-/// Plays `programs` (each from `FALLS_PER_PROGRAM` falls of `seed`) for one episode; returns
-/// per play the smallest tilt reached, the final tilt, and the success time if any.
+/// Plays the teachers of `programs` (each from `FALLS_PER_PROGRAM` falls of `seed`; sitting
+/// once upright when `sit`) for one episode; returns per play the smallest tilt reached, the
+/// final tilt, and the success time if any.
 fn play(
     env: &mut AnymalEnv,
     programs: &[RollProgram],
     seed: u64,
-    latch: bool,
+    sit: bool,
 ) -> Vec<(f64, f64, Option<f64>)> {
     let n = env.num_envs();
     let ad = env.action_dim();
@@ -176,12 +340,13 @@ fn play(
     let steps = ((c.episode_s / dt) as usize).saturating_sub(1);
     let mut actions = vec![0.0f32; n * ad];
     let mut min_tilt = vec![f64::INFINITY; n];
-    for step in 0..steps {
-        let t = step as f64 * dt;
+    let mut teachers = vec![Teacher::new(c.action_scale); n];
+    for step in 0..steps as u64 {
         for (i, r) in env.robots().iter().enumerate() {
-            min_tilt[i] = min_tilt[i].min(tilt(r.sim.kin.gravity_base));
-            let up = latch && min_tilt[i] < UPRIGHT_TILT;
-            programs[i / FALLS_PER_PROGRAM].teacher(t, up, &mut actions[i * ad..(i + 1) * ad]);
+            let g = &r.sim.kin.gravity_base;
+            min_tilt[i] = min_tilt[i].min(tilt(*g));
+            let out = &mut actions[i * ad..(i + 1) * ad];
+            teachers[i].act(&programs[i / FALLS_PER_PROGRAM], step, dt, g, sit, out);
         }
         b.step(env, &actions);
     }
@@ -215,6 +380,18 @@ pub fn search(
         (sd[3 * j], sd[3 * j + 1], sd[3 * j + 2]) = (1.0, 1.5, PI);
     }
     (mean[3 * NJ], sd[3 * NJ]) = (1.2, 0.5);
+    // Side, standing time and switching time: either side, 0.3 s, 1.5 s.
+    (mean[3 * NJ + 1], sd[3 * NJ + 1]) = (0.0, 1.0);
+    (mean[3 * NJ + 2], sd[3 * NJ + 2]) = (0.3, 0.15);
+    (mean[3 * NJ + 3], sd[3 * NJ + 3]) = (1.5, 0.3);
+    if settings.prior {
+        // Around the prior, the sinusoid narrower; the side, standing and switching times
+        // keep their spread.
+        mean = RollProgram::prior().params();
+        for s in &mut sd[..=3 * NJ] {
+            *s *= PRIOR_SPREAD;
+        }
+    }
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for stage in [1u8, 2] {
         let (orientation, generations) = if stage == 1 {
@@ -235,10 +412,11 @@ pub fn search(
                         .map(|d| {
                             let z: f64 = StandardNormal.sample(&mut rng);
                             let x = mean[d] + sd[d] * z;
-                            if d == 3 * NJ {
-                                x.clamp(0.2, 3.0)
-                            } else {
-                                x
+                            match d.checked_sub(3 * NJ) {
+                                None | Some(1) => x,
+                                Some(0) => x.clamp(0.2, 3.0),
+                                Some(2) => x.clamp(0.0, 1.0),
+                                _ => x.clamp(0.8, 4.0),
                             }
                         })
                         .collect()
@@ -291,23 +469,39 @@ pub fn search(
     Ok(RollProgram::from_params(&mean))
 }
 
-/// Records the teacher `program` from random falls (with noise on the executed actions) and
-/// fits `actor` to its actions; `norm` is refit to the recorded observations first. Returns
-/// the fit's report and the share of demonstration episodes the teacher itself righted.
+/// One recording round of [`clone_into`] and the fit that followed it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct CloneRound {
+    /// 0: the teacher drives the robots; from 1 on the actor does (DAgger).
+    pub round: usize,
+    /// Share of the round's episodes that reached the success state within the deadline.
+    pub righted: f64,
+    /// Samples recorded so far (all rounds).
+    pub samples: usize,
+    /// The fit on everything recorded so far.
+    pub fit: FitReport,
+}
+
+/// Records the teacher `program` from random falls and fits `actor` to its actions, then
+/// `dagger_rounds` times records again with the actor driving and the teacher labelling the
+/// states the actor visits (DAgger, Ross, Gordon, Bagnell 2011) and refits on everything.
+/// Gaussian noise of std `demo_noise` is added to the executed actions; the labels are the
+/// noise-free teacher actions. `norm` is fit to the first round's observations and then kept.
+/// `progress` receives each round; returns the last.
+///
+/// Why DAgger: the clone of the teacher's own path fits it to a small error (mean squared
+/// error 0.007) but, once it drives, drifts off that path and rights fewer falls than the
+/// teacher (docs/results.md, "Self-righting"); labelling the clone's own states teaches it
+/// the way back.
 pub fn clone_into(
     config: &Config,
     program: &RollProgram,
     actor: &mut Mlp<f32>,
     norm: &mut ObsNormalizer,
-) -> Result<(FitReport, f64), TeacherError> {
+    progress: &mut dyn FnMut(&CloneRound),
+) -> Result<CloneRound, TeacherError> {
     let settings = &config.self_righting.teacher;
     let seed = config.train.seed;
-    let fit = FitConfig {
-        epochs: settings.epochs,
-        minibatch: settings.minibatch,
-        lr: settings.lr,
-        seed,
-    };
     let mut config = config.clone();
     config.task = TaskKind::SelfRighting;
     config.env.num_envs = settings.demo_robots.max(1);
@@ -320,40 +514,127 @@ pub fn clone_into(
     let dt = config.env.physics_dt * config.env.decimation as f64;
     let deadline = config.self_righting.success.deadline_s;
     let steps = (config.env.episode_s / dt).round() as usize * settings.demo_episodes.max(1);
+    let rounds = settings.dagger_rounds + 1;
     let mut b = Batch::new(&env);
-    env.reset(seed.wrapping_add(77), &mut b.obs);
-    let mut inputs = Vec::with_capacity(steps * n * od);
-    let mut targets = Vec::with_capacity(steps * n * ad);
+    let mut inputs = Vec::with_capacity(rounds * steps * n * od);
+    let mut targets = Vec::with_capacity(rounds * steps * n * ad);
     let mut actions = vec![0.0f32; n * ad];
     let mut label = vec![0.0f32; ad];
-    let mut upright = vec![false; n];
+    let mut student = vec![0.0f32; n * od];
+    let mut ws = actor.workspace(n);
+    let mut teachers = vec![Teacher::new(config.env.action_scale); n];
     let mut rng = ChaCha8Rng::seed_from_u64(seed.wrapping_add(78));
-    let (mut episodes, mut righted) = (0usize, 0usize);
-    for _ in 0..steps {
-        for (i, r) in env.robots().iter().enumerate() {
-            upright[i] |= tilt(r.sim.kin.gravity_base) < UPRIGHT_TILT;
-            let t = r.steps as f64 * dt;
-            program.teacher(t, upright[i], &mut label);
-            inputs.extend_from_slice(&b.obs[i * od..(i + 1) * od]);
-            targets.extend_from_slice(&label);
-            for (a, l) in actions[i * ad..(i + 1) * ad].iter_mut().zip(&label) {
-                let z: f64 = StandardNormal.sample(&mut rng);
-                *a = l + (settings.demo_noise * z) as f32;
+    let mut last = None;
+    for round in 0..rounds {
+        env.reset(seed.wrapping_add(77 + 1000 * round as u64), &mut b.obs);
+        teachers.iter_mut().for_each(Teacher::reset);
+        let start = inputs.len();
+        let (mut episodes, mut righted) = (0usize, 0usize);
+        for _ in 0..steps {
+            if round > 0 {
+                norm.normalize_into(&b.obs, &mut student);
+                actions.copy_from_slice(actor.forward(&mut ws, &student)?);
+            }
+            for (i, r) in env.robots().iter().enumerate() {
+                let g = &r.sim.kin.gravity_base;
+                teachers[i].act(program, r.steps, dt, g, true, &mut label);
+                inputs.extend_from_slice(&b.obs[i * od..(i + 1) * od]);
+                targets.extend_from_slice(&label);
+                for (a, l) in actions[i * ad..(i + 1) * ad].iter_mut().zip(&label) {
+                    let z: f64 = StandardNormal.sample(&mut rng);
+                    let base = if round == 0 { *l } else { *a };
+                    *a = base + (settings.demo_noise * z) as f32;
+                }
+            }
+            b.step(&mut env, &actions);
+            for (i, r) in env.robots().iter().enumerate() {
+                if b.terminated[i] || b.truncated[i] {
+                    // The finished episode's metrics (the robot has been reset already).
+                    let success = r.last_episode.and_then(|m| m.success_time);
+                    episodes += 1;
+                    righted += usize::from(success.is_some_and(|t| t <= deadline));
+                    teachers[i].reset();
+                }
             }
         }
-        b.step(&mut env, &actions);
-        for (i, r) in env.robots().iter().enumerate() {
-            if b.terminated[i] || b.truncated[i] {
-                // The finished episode's metrics (the robot has been reset already).
-                let success = r.last_episode.and_then(|m| m.success_time);
-                episodes += 1;
-                righted += usize::from(success.is_some_and(|t| t <= deadline));
-                upright[i] = false;
-            }
+        if round == 0 {
+            norm.update(&inputs);
         }
+        norm.normalize(&mut inputs[start..]);
+        let fit = FitConfig {
+            epochs: settings.epochs,
+            minibatch: settings.minibatch,
+            lr: settings.lr,
+            seed: seed.wrapping_add(round as u64),
+        };
+        let r = CloneRound {
+            round,
+            righted: righted as f64 / episodes.max(1) as f64,
+            samples: inputs.len() / od,
+            fit: fit_mse(actor, &inputs, &targets, &fit)?,
+        };
+        progress(&r);
+        last = Some(r);
     }
-    norm.update(&inputs);
-    norm.normalize(&mut inputs);
-    let report = fit_mse(actor, &inputs, &targets, &fit)?;
-    Ok((report, righted as f64 / episodes.max(1) as f64))
+    Ok(last.expect("at least one round"))
+}
+
+/// Evaluates the teacher of `program` as `anymal eval` evaluates a policy: `episodes` falls of
+/// the configured orientation (evaluation episode length, no noise, `batch` robots at a time,
+/// the same seeds per round as [`crate::eval::Evaluator`]), aggregated into the evaluation
+/// report with its success figures and failure modes.
+pub fn evaluate(
+    config: &Config,
+    program: &RollProgram,
+    episodes: usize,
+    batch: usize,
+    seed: u64,
+) -> Result<crate::eval::EvalReport, TeacherError> {
+    let mut config = config.clone();
+    config.task = TaskKind::SelfRighting;
+    config.env.num_envs = batch.clamp(1, episodes.max(1));
+    config.env.episode_s = config.eval.episode_s;
+    config.env.stagger_episodes = false;
+    let task = crate::tasks::make(TaskKind::SelfRighting, &config)?;
+    let mut env = AnymalEnv::new(config.clone(), task, false)?;
+    env.set_curriculum(1.0);
+    let (n, ad) = (env.num_envs(), env.action_dim());
+    let dt = env.ctx().dt();
+    let mut b = Batch::new(&env);
+    let mut actions = vec![0.0f32; n * ad];
+    let mut done = Vec::with_capacity(episodes);
+    let mut round = 0u64;
+    while done.len() < episodes {
+        let want = (episodes - done.len()).min(n);
+        env.reset(seed.wrapping_add(round.wrapping_mul(7919)), &mut b.obs);
+        let mut teachers = vec![Teacher::new(config.env.action_scale); n];
+        let mut finished = vec![None; n];
+        for _ in 0..=env.episode_steps() {
+            if finished.iter().take(want).all(Option::is_some) {
+                break;
+            }
+            for (i, r) in env.robots().iter().enumerate() {
+                let out = &mut actions[i * ad..(i + 1) * ad];
+                teachers[i].act(program, r.steps, dt, &r.sim.kin.gravity_base, true, out);
+            }
+            b.step(&mut env, &actions);
+            for i in 0..want {
+                if finished[i].is_none() && (b.terminated[i] || b.truncated[i]) {
+                    finished[i] = env.robots()[i].last_episode;
+                }
+            }
+        }
+        done.extend(finished.into_iter().take(want).flatten());
+        round += 1;
+    }
+    let report = crate::eval::EvalReport::from_episodes(
+        TaskKind::SelfRighting.name(),
+        config.actuator.model_name(),
+        &done,
+        dt,
+        config.env.episode_s,
+        env.ctx().shared.robot.model.total_mass(),
+        None,
+    );
+    Ok(report.with_success(&done, &config.self_righting.success, dt))
 }

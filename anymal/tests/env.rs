@@ -402,3 +402,36 @@ fn seed_formulas_give_the_hand_computed_terms() {
         "every term was exercised: {checked:?}"
     );
 }
+
+/// `env.solver_tolerance` and `env.solver_max_sweeps` reach every robot's contact solver; the
+/// defaults are the bisection solver's own (1e-9 m/s, 200 sweeps).
+#[test]
+fn the_configured_solver_settings_reach_every_world() {
+    let d = Config::default();
+    let b = contact::BisectionSettings::default();
+    assert_eq!(
+        (d.env.solver_tolerance, d.env.solver_max_sweeps),
+        (b.tolerance, b.max_iterations)
+    );
+    let mut c = d.clone();
+    c.env.num_envs = 3;
+    c.env.solver_tolerance = 1e-6;
+    c.env.solver_max_sweeps = 50;
+    let env = AnymalEnv::new(c, Arc::new(Locomotion), false).unwrap();
+    for r in env.robots() {
+        match &r.sim.world.solver {
+            contact::Solver::Bisection(s) => {
+                assert_eq!(
+                    (s.settings.tolerance, s.settings.max_iterations),
+                    (1e-6, 50)
+                );
+                assert_eq!(s.settings.alpha_min, b.alpha_min);
+            }
+            other => panic!("expected the bisection solver, got {other:?}"),
+        }
+    }
+    let mut bad = Config::default();
+    bad.env.solver_tolerance = 0.0;
+    let err = bad.validate("t.toml").unwrap_err().to_string();
+    assert!(err.contains("env.solver_tolerance"), "{err}");
+}

@@ -1,10 +1,14 @@
-//! The self-righting teacher (anymal::teacher): the program is the documented sinusoid and
-//! sits once upright; a small search and clone run end to end and the clone fits.
+//! The self-righting teacher (anymal::teacher): the program is the documented sinusoid, its
+//! mirror swaps left and right; the closed loop rolls, stands, sits, rolls again after a
+//! fall and switches sides after `switch_s`; a small search and clone run end to end and the
+//! clone fits.
 
 use anymal::config::TeacherConfig;
 use anymal::config::{Config, TaskKind};
-use anymal::robot::NJ;
-use anymal::teacher::{clone_into, search, RollProgram, FALLS_PER_PROGRAM};
+use anymal::robot::{NJ, NOMINAL_JOINTS, SITTING_JOINTS};
+use anymal::teacher::{
+    clone_into, mirror_joint, search, Phase, RollProgram, Teacher, FALLS_PER_PROGRAM,
+};
 use rand::SeedableRng;
 use rl::mlp::{Activation, Init, Mlp, MlpConfig};
 use rl::normalizer::ObsNormalizer;
@@ -16,6 +20,9 @@ fn program() -> RollProgram {
         amplitude: [0.0; NJ],
         phase: [0.0; NJ],
         frequency: 1.5,
+        side: 1.0,
+        stand_s: 0.3,
+        switch_s: 1.5,
     };
     for j in 0..NJ {
         p.offset[j] = 0.1 * j as f64 - 0.5;
@@ -25,10 +32,10 @@ fn program() -> RollProgram {
     p
 }
 
-/// `a_j(t) = b_j + A_j sin(2π f t + φ_j)` at hand-picked times, and zero (the sitting
-/// targets) once the base has been upright.
+/// `a_j(t) = b_j + A_j sin(2π f t + φ_j)` at hand-picked times; the mirrored program plays
+/// the other side's joint (HAA negated).
 #[test]
-fn the_program_is_the_documented_sinusoid_and_sits_when_upright() {
+fn the_program_is_the_documented_sinusoid_and_its_mirror_swaps_sides() {
     let p = program();
     // Joint 0 at t = 0: b + A sin(0) = b; at a quarter period: b + A.
     assert!((p.action(0, 0.0) - -0.5).abs() < 1e-12);
@@ -36,11 +43,97 @@ fn the_program_is_the_documented_sinusoid_and_sits_when_upright() {
     // Joint 5 at t = 0.2 s: -0.5 + 0.5 + 1.25 sin(2π·1.5·0.2 + 1.5).
     let want = 1.25 * (2.0 * PI * 0.3 + 1.5).sin();
     assert!((p.action(5, 0.2) - want).abs() < 1e-12);
+    // LF (0..3) and RF (3..6) swap, LH (6..9) and RH (9..12) swap; HAA (j % 3 == 0) flips.
+    assert_eq!(mirror_joint(0), (3, -1.0));
+    assert_eq!(mirror_joint(4), (1, 1.0));
+    assert_eq!(mirror_joint(8), (11, 1.0));
+    assert_eq!(mirror_joint(9), (6, -1.0));
+    for j in 0..NJ {
+        let (k, s) = mirror_joint(j);
+        assert_eq!(mirror_joint(k), (j, s), "mirroring twice is the identity");
+        // The sitting and nominal configurations are their own mirror images.
+        assert!((SITTING_JOINTS[j] - s * SITTING_JOINTS[k]).abs() < 1e-12);
+        assert!((NOMINAL_JOINTS[j] - s * NOMINAL_JOINTS[k]).abs() < 1e-12);
+    }
+    assert!((p.mirrored_action(0, 0.2) + p.action(3, 0.2)).abs() < 1e-12);
+    assert!((p.mirrored_action(2, 0.2) - p.action(5, 0.2)).abs() < 1e-12);
+    // side = +1 mirrors when gravity's lateral component is negative.
+    assert!(p.mirror_for(&[0.0, -0.5, 0.8]) && !p.mirror_for(&[0.0, 0.5, 0.8]));
+}
+
+/// The closed loop at 100 Hz: rolls (mirrored by the side) until upright, stands for
+/// `stand_s`, then holds the sitting targets; a sitting robot that tips over rolls again;
+/// a roll that has not righted the base after `switch_s` restarts on the other side.
+#[test]
+fn the_teacher_rolls_stands_sits_and_rolls_again() {
+    let p = program();
+    let dt = 0.01;
+    let scale = 1.0;
+    let on_back = [0.0, -0.2, 0.98];
+    let upright = [0.0, 0.0, -1.0];
+    let mut t = Teacher::new(scale);
     let mut out = [0.0f32; NJ];
-    p.teacher(0.2, false, &mut out);
-    assert!((f64::from(out[5]) - want).abs() < 1e-6);
-    p.teacher(0.2, true, &mut out);
-    assert!(out.iter().all(|&a| a == 0.0));
+    t.act(&p, 0, dt, &on_back, true, &mut out);
+    let mirrored = Phase::Roll {
+        start: 0,
+        mirror: true,
+    };
+    assert_eq!(t.phase(), Some(mirrored));
+    assert!((f64::from(out[0]) - p.mirrored_action(0, 0.0)).abs() < 1e-6);
+    t.act(&p, 20, dt, &on_back, true, &mut out);
+    assert!((f64::from(out[5]) - p.mirrored_action(5, 0.2)).abs() < 1e-6);
+    // Upright at step 40: stand (nominal targets) for 0.3 s, then sit (action 0).
+    t.act(&p, 40, dt, &upright, true, &mut out);
+    assert_eq!(t.phase(), Some(Phase::Sit { start: 40 }));
+    for j in 0..NJ {
+        let stand = (NOMINAL_JOINTS[j] - SITTING_JOINTS[j]) / scale;
+        assert!((f64::from(out[j]) - stand).abs() < 1e-6);
+    }
+    t.act(&p, 69, dt, &upright, true, &mut out);
+    assert!(out.iter().any(|&a| a != 0.0), "still standing at 0.29 s");
+    t.act(&p, 71, dt, &upright, true, &mut out);
+    assert!(out.iter().all(|&a| a == 0.0), "sitting after 0.3 s");
+    // Mildly tilted: still sitting; fallen over again: a new roll, not mirrored this time.
+    t.act(&p, 80, dt, &[0.0, 0.7, -0.7], true, &mut out);
+    assert_eq!(t.phase(), Some(Phase::Sit { start: 40 }));
+    t.act(&p, 90, dt, &[0.0, 0.3, 0.9], true, &mut out);
+    let again = Phase::Roll {
+        start: 90,
+        mirror: false,
+    };
+    assert_eq!(t.phase(), Some(again));
+    assert!((f64::from(out[0]) - p.action(0, 0.0)).abs() < 1e-6);
+    // Not upright 1.5 s later: the roll switches sides.
+    t.act(&p, 239, dt, &on_back, true, &mut out);
+    assert_eq!(t.phase(), Some(again));
+    t.act(&p, 240, dt, &on_back, true, &mut out);
+    let switched = Phase::Roll {
+        start: 240,
+        mirror: true,
+    };
+    assert_eq!(t.phase(), Some(switched));
+    // Without sitting (the roll stage of the search) an upright robot keeps rolling.
+    let mut roller = Teacher::new(scale);
+    roller.act(&p, 0, dt, &upright, false, &mut out);
+    roller.act(&p, 1, dt, &upright, false, &mut out);
+    assert!(matches!(roller.phase(), Some(Phase::Roll { .. })));
+    assert!((f64::from(out[1]) - p.action(1, 0.01)).abs() < 1e-6);
+    roller.reset();
+    assert_eq!(roller.phase(), None);
+}
+
+/// The embedded prior parses into a finite program with the documented frequency range.
+#[test]
+fn the_prior_program_parses() {
+    let p = RollProgram::prior();
+    assert!((0.2..=3.0).contains(&p.frequency));
+    assert!(p.stand_s >= 0.0 && p.switch_s >= 0.0);
+    assert!(p
+        .offset
+        .iter()
+        .chain(&p.amplitude)
+        .chain(&p.phase)
+        .all(|x| x.is_finite()));
 }
 
 /// Two generations of a small search report every generation with its plays and give a
@@ -82,10 +175,20 @@ fn a_small_search_and_clone_run_end_to_end() {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(1);
     let mut actor = Mlp::new(&cfg, Init::default(), &mut rng).unwrap();
     let mut norm = ObsNormalizer::new(od, true, 5.0);
-    let (fit, righted) = clone_into(&config, &p, &mut actor, &mut norm).unwrap();
-    assert!(fit.final_loss < fit.initial_loss, "{fit:?}");
-    assert!((0.0..=1.0).contains(&righted));
-    // 4 robots x 1 s at 100 Hz, then the statistics of what was recorded.
+    let mut rounds = Vec::new();
+    let last = clone_into(&config, &p, &mut actor, &mut norm, &mut |r| rounds.push(*r)).unwrap();
+    // The teacher's round, then `dagger_rounds` rounds driven by the actor, each adding
+    // 4 robots x 1 s at 100 Hz to the data.
+    let want = 1 + config.self_righting.teacher.dagger_rounds;
+    assert_eq!(rounds.len(), want);
+    assert_eq!(last, rounds[want - 1]);
+    for (k, r) in rounds.iter().enumerate() {
+        assert_eq!((r.round, r.samples), (k, 400 * (k + 1)), "{r:?}");
+        assert!((0.0..=1.0).contains(&r.righted));
+    }
+    let first = rounds[0].fit;
+    assert!(first.final_loss < first.initial_loss, "{first:?}");
+    // The normalizer holds the statistics of the first round only.
     assert!(
         (norm.stats.count - 400.0).abs() < 1.5,
         "{}",

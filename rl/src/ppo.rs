@@ -247,6 +247,10 @@ pub struct Ppo {
     pub adam_critic: Adam<f32>,
     /// Adam state of the distribution parameters.
     pub adam_dist: Adam<f32>,
+    /// Whether updates move the actor and the distribution parameters (true by default);
+    /// when false only the critic learns and the learning rate is held (the runner's
+    /// `actor_warmup_iterations`).
+    pub train_actor: bool,
     ws_actor: MlpWorkspace<f32>,
     ws_critic: MlpWorkspace<f32>,
     g_actor: Vec<f32>,
@@ -276,6 +280,7 @@ impl Ppo {
             adam_actor: Adam::new(ac.actor.num_params(), adam),
             adam_critic: Adam::new(ac.critic.num_params(), adam),
             adam_dist: Adam::new(np, adam),
+            train_actor: true,
             ws_actor,
             ws_critic,
             g_actor: vec![0.0; ac.actor.num_params()],
@@ -409,7 +414,9 @@ impl Ppo {
             .expect("minibatch sized for the actor");
         let kl = ac.dist.kl(&mb.old_out[..b * dd], &self.old_params, mean);
         out.approx_kl = kl;
-        self.lr = adapt_lr(cfg.schedule, self.lr, kl);
+        if self.train_actor {
+            self.lr = adapt_lr(cfg.schedule, self.lr, kl);
+        }
         let entropy = ac.dist.log_prob(mean, actions, &mut mb.logp[..b]);
         out.entropy = entropy;
         let inv_b = 1.0 / b as f64;
@@ -473,7 +480,11 @@ impl Ppo {
             )
             .expect("sizes checked");
 
-        // Clip, step, project.
+        // Clip, step, project (the critic alone while the actor is held).
+        if !self.train_actor {
+            self.g_actor.fill(0.0);
+            self.g_dist.fill(0.0);
+        }
         out.grad_norm = match cfg.max_grad_norm {
             Some(max) => clip_global_norm(
                 &mut [&mut self.g_actor, &mut self.g_critic, &mut self.g_dist],
@@ -488,11 +499,13 @@ impl Ppo {
         ] {
             adam.config.lr = self.lr;
         }
-        self.adam_actor.step(ac.actor.params_mut(), &self.g_actor);
         self.adam_critic
             .step(ac.critic.params_mut(), &self.g_critic);
-        self.adam_dist.step(ac.dist.params_mut(), &self.g_dist);
-        ac.dist.project();
+        if self.train_actor {
+            self.adam_actor.step(ac.actor.params_mut(), &self.g_actor);
+            self.adam_dist.step(ac.dist.params_mut(), &self.g_dist);
+            ac.dist.project();
+        }
         out
     }
 }

@@ -82,6 +82,12 @@ pub struct TrainConfig {
     /// `1 / (1 − ρ)` steps. 0 (the default): independent draws. Gaussian policies only.
     #[schemars(extend("range" = "[0, 1)"))]
     pub exploration_correlation: f64,
+    /// Iterations at the start of training in which only the critic learns: the actor, the
+    /// action distribution and the learning rate are held. For an actor that starts from a
+    /// demonstration fit ([`Runner::warm_start`]), whose first updates would otherwise follow
+    /// the advantages of an untrained critic. 0 (the default): none.
+    #[schemars(extend("range" = "[0, inf)"))]
+    pub actor_warmup_iterations: u64,
 }
 
 impl Default for TrainConfig {
@@ -99,6 +105,7 @@ impl Default for TrainConfig {
             policy: PolicyConfig::default(),
             ppo: PpoConfig::default(),
             exploration_correlation: 0.0,
+            actor_warmup_iterations: 0,
         }
     }
 }
@@ -750,6 +757,7 @@ impl<E: VecEnv> Runner<E> {
         let t1 = Instant::now();
         self.rollout
             .compute_gae(self.config.ppo.gamma as f32, self.config.ppo.lambda as f32);
+        self.ppo.train_actor = self.iteration >= self.config.actor_warmup_iterations;
         let update = self
             .ppo
             .update(&mut self.model, &mut self.rollout, &mut self.rng);

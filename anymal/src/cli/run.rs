@@ -141,17 +141,20 @@ fn teach(config: &Config, run_dir: &Path, runner: &mut Runner<AnymalEnv>) -> Res
     anymal_write(&path, json.as_bytes())?;
     let mut actor = runner.model().actor.clone();
     let mut norm = runner.obs_normalizer().clone();
-    let (fit, righted) = anymal::teacher::clone_into(config, &program, &mut actor, &mut norm)?;
-    println!(
-        "teacher: righted {:.1} % of its {} demonstration episodes; actor fit: mean squared error {:.4} -> {:.4} in {} steps ({:.0} s); program in {}",
-        100.0 * righted,
-        settings.demo_robots * settings.demo_episodes,
-        fit.initial_loss,
-        fit.final_loss,
-        fit.steps,
-        start.elapsed().as_secs_f64(),
-        path.display()
-    );
+    println!("teacher: program in {}", path.display());
+    anymal::teacher::clone_into(config, &program, &mut actor, &mut norm, &mut |r| {
+        println!(
+            "teacher: clone round {} ({} drives): {:.1} % of {} episodes righted within the deadline; actor fit on {} samples: mean squared error {:.4} -> {:.4} ({:.0} s)",
+            r.round,
+            if r.round == 0 { "the teacher" } else { "the actor" },
+            100.0 * r.righted,
+            settings.demo_robots * settings.demo_episodes,
+            r.samples,
+            r.fit.initial_loss,
+            r.fit.final_loss,
+            start.elapsed().as_secs_f64()
+        )
+    })?;
     runner.warm_start(&actor, &norm)?;
     Ok(())
 }

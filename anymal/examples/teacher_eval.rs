@@ -1,0 +1,95 @@
+//! Evaluates the self-righting teacher of a run (its `teacher.json`, with the run's
+//! `anymal.toml`) as `anymal eval` evaluates a policy, and prints the report:
+//! `cargo run --release -p anymal --example teacher_eval -- RUN_DIR [EPISODES] [SIDE]`.
+//! `SIDE` overrides the program's mirroring side (0: never mirror), the environment variables
+//! `STAND` and `SWITCH` its standing and switching times (s), for comparisons; with `DIAG` set
+//! it prints instead the end state of every upright robot of 128 falls that did not succeed.
+
+use anymal::config::Config;
+use anymal::teacher::{evaluate, RollProgram};
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().collect();
+    let dir = std::path::PathBuf::from(args.get(1).expect("usage: teacher_eval RUN_DIR"));
+    let episodes: usize = args.get(2).map_or(Ok(256), |a| a.parse())?;
+    let path = dir.join("anymal.toml");
+    let config = Config::from_toml(
+        &std::fs::read_to_string(&path)?,
+        &path.display().to_string(),
+    )?;
+    let mut program: RollProgram =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("teacher.json"))?)?;
+    if let Some(s) = args.get(3) {
+        program.side = s.parse()?;
+    }
+    if let Ok(s) = std::env::var("STAND") {
+        program.stand_s = s.parse()?;
+    }
+    if let Ok(s) = std::env::var("SWITCH") {
+        program.switch_s = s.parse()?;
+    }
+    if std::env::var("DIAG").is_ok() {
+        return diagnose(&config, &program, 128);
+    }
+    let t = std::time::Instant::now();
+    let report = evaluate(&config, &program, episodes, 256, 1)?;
+    println!("{}", report.table());
+    println!("side {} ({:.0} s)", program.side, t.elapsed().as_secs_f64());
+    Ok(())
+}
+
+/// Plays the teacher on `n` random falls for one evaluation episode and prints the end state
+/// of every upright robot that is not in the success state.
+fn diagnose(config: &Config, program: &RollProgram, n: usize) -> anyhow::Result<()> {
+    use anymal::env::AnymalEnv;
+    use anymal::teacher::Teacher;
+    use rl::env::{StepBuffers, VecEnv};
+    let mut c = config.clone();
+    c.env.num_envs = n;
+    c.env.episode_s = c.eval.episode_s;
+    c.env.stagger_episodes = false;
+    let task = anymal::tasks::make(c.task, &c)?;
+    let mut env = AnymalEnv::new(c.clone(), task, false)?;
+    env.set_curriculum(1.0);
+    let (od, ad) = (env.obs_dim(), env.action_dim());
+    let dt = env.ctx().dt();
+    let mut obs = vec![0.0; n * od];
+    let mut fo = vec![0.0; n * od];
+    let (mut rew, mut te, mut tr) = (vec![0.0; n], vec![false; n], vec![false; n]);
+    let mut act = vec![0.0f32; n * ad];
+    env.reset(1, &mut obs);
+    let mut teachers = vec![Teacher::new(c.env.action_scale); n];
+    for _ in 0..env.episode_steps() - 1 {
+        for (i, r) in env.robots().iter().enumerate() {
+            let out = &mut act[i * ad..(i + 1) * ad];
+            teachers[i].act(program, r.steps, dt, &r.sim.kin.gravity_base, true, out);
+        }
+        env.step(
+            &act,
+            StepBuffers {
+                obs: &mut obs,
+                rewards: &mut rew,
+                terminated: &mut te,
+                truncated: &mut tr,
+                final_obs: &mut fo,
+            },
+        );
+    }
+    let goal = anymal::robot::SITTING_JOINTS;
+    for (i, r) in env.robots().iter().enumerate() {
+        let t = anymal::costs::tilt(r.sim.kin.gravity_base);
+        let q = r.sim.joint_pos();
+        let feet = anymal::recovery::feet_down(r);
+        let errs: Vec<String> = (0..12).map(|j| format!("{:+.1}", q[j] - goal[j])).collect();
+        let ok = r.episode.success_time.is_some();
+        if t < 1.2 && !ok {
+            println!(
+                "{i:3} tilt {t:.2} feet {feet} h {:.2} {:?} {:?}",
+                r.sim.kin.height,
+                errs.join(" "),
+                teachers[i].phase()
+            );
+        }
+    }
+    Ok(())
+}
