@@ -1,5 +1,6 @@
 //! Runner behaviour: checkpoints (bit-identical actions, clear errors on damage), resume equal
-//! to an uninterrupted run, stop requests, run-directory contents, truncation bootstrapping.
+//! to an uninterrupted run, stop requests, run-directory contents, truncation bootstrapping,
+//! the critic-only warm-up.
 
 use rl::env::{StepBuffers, VecEnv};
 use rl::envs::Pendulum;
@@ -354,4 +355,40 @@ fn warm_start_takes_the_given_actor_and_normalizer() {
     r.iterate();
     let e = r.warm_start(&actor, &norm).unwrap_err();
     assert!(e.to_string().contains("first iteration"), "{e}");
+}
+
+/// `actor_warmup_iterations`: during the first iterations only the critic learns (the actor,
+/// the action distribution and the learning rate are held), then PPO moves the actor as usual.
+#[test]
+fn the_actor_is_held_while_the_critic_warms_up() {
+    use rl::distribution::ActionDistribution;
+    let config = |warmup| TrainConfig {
+        actor_warmup_iterations: warmup,
+        checkpoint_every: 0,
+        ..small_config(5, 10)
+    };
+    let mut r = Runner::new(Pendulum::new(4), config(2)).unwrap();
+    let actor0 = r.model().actor.params().to_vec();
+    let dist0 = r.model().dist.params().to_vec();
+    let critic0 = r.model().critic.params().to_vec();
+    let lr0 = r.ppo().lr;
+    for _ in 0..2 {
+        r.iterate();
+        assert_eq!(r.model().actor.params(), &actor0[..], "actor held");
+        assert_eq!(r.model().dist.params(), &dist0[..], "distribution held");
+        assert_eq!(r.ppo().lr, lr0, "learning rate held");
+    }
+    assert_ne!(r.model().critic.params(), &critic0[..], "the critic learns");
+    r.iterate();
+    assert_ne!(
+        r.model().actor.params(),
+        &actor0[..],
+        "the actor moves after the warm-up"
+    );
+
+    // Without a warm-up the first update already moves the actor.
+    let mut plain = Runner::new(Pendulum::new(4), config(0)).unwrap();
+    let a0 = plain.model().actor.params().to_vec();
+    plain.iterate();
+    assert_ne!(plain.model().actor.params(), &a0[..]);
 }
