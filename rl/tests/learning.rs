@@ -83,6 +83,7 @@ fn pendulum_config(seed: u64) -> TrainConfig {
         progress: false,
         threads: 1,
         exploration_correlation: 0.0,
+        actor_warmup_iterations: 0,
         policy: PolicyConfig {
             actor_hidden: vec![64, 64],
             critic_hidden: vec![64, 64],
@@ -173,6 +174,7 @@ fn cartpole_config(seed: u64) -> TrainConfig {
         progress: false,
         threads: 1,
         exploration_correlation: 0.0,
+        actor_warmup_iterations: 0,
         policy: PolicyConfig {
             actor_hidden: vec![64, 64],
             critic_hidden: vec![64, 64],

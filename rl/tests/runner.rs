@@ -361,7 +361,6 @@ fn warm_start_takes_the_given_actor_and_normalizer() {
 /// the action distribution and the learning rate are held), then PPO moves the actor as usual.
 #[test]
 fn the_actor_is_held_while_the_critic_warms_up() {
-    use rl::distribution::ActionDistribution;
     let config = |warmup| TrainConfig {
         actor_warmup_iterations: warmup,
         checkpoint_every: 0,
