@@ -87,8 +87,9 @@ impl Contents {
 struct Restore<'a, E: VecEnv> {
     runner: Runner<E>,
     file: &'a TensorFile,
-    /// The Adam step count from `train_state` (the moments come in later entries).
-    adam_steps: u64,
+    /// The Adam step counts of the actor, the critic and the distribution from
+    /// `train_state` (the moments come in later entries).
+    adam_steps: [u64; 3],
     /// Whether `env.state` restored the environment (otherwise it is reset and `runner.obs`
     /// is not read).
     env_restored: bool,
@@ -194,7 +195,13 @@ fn entries<E: VecEnv>() -> [Entry<E>; 20] {
             save: |r, name, out| save_adam(&r.ppo.adam_actor, name, out),
             load: |c, name| {
                 let np = c.runner.model.actor.num_params();
-                load_adam(&mut c.runner.ppo.adam_actor, np, c.file, name, c.adam_steps)
+                load_adam(
+                    &mut c.runner.ppo.adam_actor,
+                    np,
+                    c.file,
+                    name,
+                    c.adam_steps[0],
+                )
             },
         },
         Entry {
@@ -207,7 +214,7 @@ fn entries<E: VecEnv>() -> [Entry<E>; 20] {
                     np,
                     c.file,
                     name,
-                    c.adam_steps,
+                    c.adam_steps[1],
                 )
             },
         },
@@ -216,7 +223,13 @@ fn entries<E: VecEnv>() -> [Entry<E>; 20] {
             save: |r, name, out| save_adam(&r.ppo.adam_dist, name, out),
             load: |c, name| {
                 let np = c.runner.model.dist.params().len();
-                load_adam(&mut c.runner.ppo.adam_dist, np, c.file, name, c.adam_steps)
+                load_adam(
+                    &mut c.runner.ppo.adam_dist,
+                    np,
+                    c.file,
+                    name,
+                    c.adam_steps[2],
+                )
             },
         },
         Entry {
@@ -415,7 +428,12 @@ struct TrainState {
     num_envs: usize,
     /// The learning rate's bits (exact in JSON as an integer).
     lr_bits: u64,
+    /// Steps of the actor's optimizer (and of all three, in checkpoints written before the
+    /// critic could learn alone: `train.actor_warmup_iterations`).
     adam_steps: u64,
+    /// Steps of the critic's and the distribution's optimizers (absent in older checkpoints).
+    #[serde(default)]
+    adam_steps_critic_dist: Option<[u64; 2]>,
 }
 
 impl TrainState {
@@ -426,6 +444,7 @@ impl TrainState {
             num_envs: r.env.num_envs(),
             lr_bits: r.ppo.lr.to_bits(),
             adam_steps: r.ppo.adam_actor.steps(),
+            adam_steps_critic_dist: Some([r.ppo.adam_critic.steps(), r.ppo.adam_dist.steps()]),
         }
     }
 }
@@ -445,7 +464,10 @@ fn load_train_state<E: VecEnv>(c: &mut Restore<'_, E>, name: &str) -> Result<()>
     c.runner.iteration = state.iteration;
     c.runner.total_steps = state.total_steps;
     c.runner.ppo.lr = f64::from_bits(state.lr_bits);
-    c.adam_steps = state.adam_steps;
+    let [critic, dist] = state
+        .adam_steps_critic_dist
+        .unwrap_or([state.adam_steps; 2]);
+    c.adam_steps = [state.adam_steps, critic, dist];
     Ok(())
 }
 
@@ -721,7 +743,7 @@ pub(crate) fn restore<E: VecEnv>(env: E, file: &TensorFile) -> Result<Runner<E>>
     let mut c = Restore {
         runner: Runner::assemble(env, config, model)?,
         file,
-        adam_steps: 0,
+        adam_steps: [0; 3],
         env_restored: false,
     };
     for e in entries::<E>() {
