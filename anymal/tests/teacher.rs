@@ -43,11 +43,13 @@ fn the_program_is_the_documented_sinusoid_and_its_mirror_swaps_sides() {
     // Joint 5 at t = 0.2 s: -0.5 + 0.5 + 1.25 sin(2π·1.5·0.2 + 1.5).
     let want = 1.25 * (2.0 * PI * 0.3 + 1.5).sin();
     assert!((p.action(5, 0.2) - want).abs() < 1e-12);
-    // LF (0..3) and RF (3..6) swap, LH (6..9) and RH (9..12) swap; HAA (j % 3 == 0) flips.
-    assert_eq!(mirror_joint(0), (3, -1.0));
-    assert_eq!(mirror_joint(4), (1, 1.0));
-    assert_eq!(mirror_joint(8), (11, 1.0));
-    assert_eq!(mirror_joint(9), (6, -1.0));
+    // Joint order LF (0..3), LH (3..6), RF (6..9), RH (9..12): LF and RF swap, LH and RH
+    // swap; HAA (j % 3 == 0) flips.
+    assert_eq!(anymal::robot::JOINT_NAMES[6], "RF_HAA");
+    assert_eq!(mirror_joint(0), (6, -1.0));
+    assert_eq!(mirror_joint(4), (10, 1.0));
+    assert_eq!(mirror_joint(8), (2, 1.0));
+    assert_eq!(mirror_joint(9), (3, -1.0));
     for j in 0..NJ {
         let (k, s) = mirror_joint(j);
         assert_eq!(mirror_joint(k), (j, s), "mirroring twice is the identity");
@@ -55,8 +57,8 @@ fn the_program_is_the_documented_sinusoid_and_its_mirror_swaps_sides() {
         assert!((SITTING_JOINTS[j] - s * SITTING_JOINTS[k]).abs() < 1e-12);
         assert!((NOMINAL_JOINTS[j] - s * NOMINAL_JOINTS[k]).abs() < 1e-12);
     }
-    assert!((p.mirrored_action(0, 0.2) + p.action(3, 0.2)).abs() < 1e-12);
-    assert!((p.mirrored_action(2, 0.2) - p.action(5, 0.2)).abs() < 1e-12);
+    assert!((p.mirrored_action(0, 0.2) + p.action(6, 0.2)).abs() < 1e-12);
+    assert!((p.mirrored_action(2, 0.2) - p.action(8, 0.2)).abs() < 1e-12);
     // side = +1 mirrors when gravity's lateral component is negative.
     assert!(p.mirror_for(&[0.0, -0.5, 0.8]) && !p.mirror_for(&[0.0, 0.5, 0.8]));
 }
