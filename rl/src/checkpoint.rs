@@ -431,8 +431,9 @@ struct TrainState {
     /// Steps of the actor's optimizer (and of all three, in checkpoints written before the
     /// critic could learn alone: `train.actor_warmup_iterations`).
     adam_steps: u64,
-    /// Steps of the critic's and the distribution's optimizers (absent in older checkpoints).
-    #[serde(default)]
+    /// Steps of the critic's and the distribution's optimizers when they differ from the
+    /// actor's (absent otherwise, and in older checkpoints).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     adam_steps_critic_dist: Option<[u64; 2]>,
 }
 
@@ -444,7 +445,11 @@ impl TrainState {
             num_envs: r.env.num_envs(),
             lr_bits: r.ppo.lr.to_bits(),
             adam_steps: r.ppo.adam_actor.steps(),
-            adam_steps_critic_dist: Some([r.ppo.adam_critic.steps(), r.ppo.adam_dist.steps()]),
+            adam_steps_critic_dist: {
+                let a = r.ppo.adam_actor.steps();
+                let cd = [r.ppo.adam_critic.steps(), r.ppo.adam_dist.steps()];
+                (cd != [a, a]).then_some(cd)
+            },
         }
     }
 }

@@ -86,8 +86,15 @@ pub struct TrainConfig {
     /// action distribution and the learning rate are held. For an actor that starts from a
     /// demonstration fit ([`Runner::warm_start`]), whose first updates would otherwise follow
     /// the advantages of an untrained critic. 0 (the default): none.
+    /// (Left out of the written configuration when 0, so that configurations and checkpoints
+    /// written before the field existed are written again unchanged.)
     #[schemars(extend("range" = "[0, inf)"))]
+    #[serde(skip_serializing_if = "is_zero")]
     pub actor_warmup_iterations: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 impl Default for TrainConfig {
