@@ -213,11 +213,9 @@ impl RobotSim {
             shared.ground.clone(),
             shared.settings,
         )?;
-        if shared.solver != contact::BisectionSettings::default() {
-            world.set_solver(contact::Solver::Bisection(contact::BisectionSolver::new(
-                shared.solver,
-            )));
-        }
+        world.set_solver(contact::Solver::Bisection(contact::BisectionSolver::new(
+            shared.solver,
+        )));
         let m = &shared.robot.model;
         Ok(Self {
             world,
