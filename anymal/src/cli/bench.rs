@@ -166,9 +166,13 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         anymal::resources::run_memory(obs_dim, a.envs.saturating_add(1), 0, 0),
         &["env.num_envs"],
     )?;
-    let _ = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build_global();
+    // Measured inside the pool, as training steps its environment (see `env.rs`: each worker
+    // then keeps its block of robots from step to step).
+    super::run::with_pool(threads, move || measure_all(&a, config, threads))
+}
+
+/// Runs the measurements of [`bench`] (on the calling thread's pool) and prints them.
+fn measure_all(a: &BenchArgs, mut config: Config, threads: usize) -> Result<()> {
     let mut policy = match &a.policy {
         Some(p) => {
             let src = super::run::resolve(p)?;
@@ -234,7 +238,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             "physics_steps_per_s_with_policy": with_policy.physics_steps_per_s,
         }));
     }
-    if let Some(p) = a.json {
+    if let Some(p) = &a.json {
         let v = serde_json::json!({
             "task": config.task.name(),
             "drive": config.actuator.model_name(),
@@ -242,7 +246,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
             "robots": a.envs,
             "results": results,
         });
-        support::write_atomic(&p, serde_json::to_string_pretty(&v)?.as_bytes())?;
+        support::write_atomic(p, serde_json::to_string_pretty(&v)?.as_bytes())?;
     }
     Ok(())
 }
