@@ -810,6 +810,10 @@ impl Config {
                     // actor (docs/results.md: the first PPO update from the clone with an
                     // untrained critic lost half its successes).
                     c.train.actor_warmup_iterations = 20;
+                    // The clone was fitted to the demonstrations' normalization; letting the
+                    // rollouts move it cost 5.7 points of success within 3 s over 1000 falls
+                    // while the actor was held (docs/results.md).
+                    c.train.freeze_obs_norm = true;
                     c.train.checkpoint_every = 20;
                     c.train.ppo.lr = 1e-4;
                     c.train.ppo.schedule = rl::ppo::LrSchedule::Adaptive {

@@ -91,6 +91,19 @@ pub struct TrainConfig {
     #[schemars(extend("range" = "[0, inf)"))]
     #[serde(skip_serializing_if = "is_zero")]
     pub actor_warmup_iterations: u64,
+    /// Holds the observation normalizer's statistics for the whole run: the rollouts do not
+    /// update them. For an actor warm-started from a demonstration fit
+    /// ([`Runner::warm_start`]), which was fitted to inputs normalized by the demonstrations'
+    /// statistics; updating them with the rollouts' states changes what the actor sees while
+    /// it is held. Without a warm start the normalizer is then the identity. false (the
+    /// default): the statistics follow the rollouts. (Left out of the written configuration
+    /// when false.)
+    #[serde(skip_serializing_if = "is_false")]
+    pub freeze_obs_norm: bool,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
 }
 
 fn is_zero(n: &u64) -> bool {
@@ -113,6 +126,7 @@ impl Default for TrainConfig {
             ppo: PpoConfig::default(),
             exploration_correlation: 0.0,
             actor_warmup_iterations: 0,
+            freeze_obs_norm: false,
         }
     }
 }
@@ -341,7 +355,9 @@ impl<E: VecEnv> Runner<E> {
         env.reset(config.seed, &mut raw);
         let mut runner = Self::assemble(env, config, model)?;
         runner.rng = rng;
-        runner.obs_norm.update(&raw);
+        if !runner.config.freeze_obs_norm {
+            runner.obs_norm.update(&raw);
+        }
         runner.obs_norm.normalize_into(&raw, &mut runner.obs);
         Ok(runner)
     }
@@ -727,7 +743,9 @@ impl<E: VecEnv> Runner<E> {
             if let Some(sc) = &mut self.reward_scaler {
                 sc.scale(&mut self.rewards, &self.rollout.dones[s..s + n]);
             }
-            self.obs_norm.update(&self.raw);
+            if !self.config.freeze_obs_norm {
+                self.obs_norm.update(&self.raw);
+            }
             self.obs_norm.normalize_into(&self.raw, &mut self.obs);
             if !self.trunc_idx.is_empty() {
                 let k = self.trunc_idx.len();

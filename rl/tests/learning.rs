@@ -84,6 +84,7 @@ fn pendulum_config(seed: u64) -> TrainConfig {
         threads: 1,
         exploration_correlation: 0.0,
         actor_warmup_iterations: 0,
+        freeze_obs_norm: false,
         policy: PolicyConfig {
             actor_hidden: vec![64, 64],
             critic_hidden: vec![64, 64],
@@ -175,6 +176,7 @@ fn cartpole_config(seed: u64) -> TrainConfig {
         threads: 1,
         exploration_correlation: 0.0,
         actor_warmup_iterations: 0,
+        freeze_obs_norm: false,
         policy: PolicyConfig {
             actor_hidden: vec![64, 64],
             critic_hidden: vec![64, 64],

@@ -391,3 +391,30 @@ fn the_actor_is_held_while_the_critic_warms_up() {
     plain.iterate();
     assert_ne!(plain.model().actor.params(), &a0[..]);
 }
+
+/// `freeze_obs_norm`: the rollouts leave the observation normalizer as the warm start set it
+/// (without the flag they update it), and the flag is written to the configuration only when
+/// set.
+#[test]
+fn a_frozen_normalizer_keeps_the_warm_start_statistics() {
+    let mut donor = Runner::new(Pendulum::new(4), small_config(9, 1)).unwrap();
+    donor.iterate();
+    let (actor, norm) = (donor.model().actor.clone(), donor.obs_normalizer().clone());
+    for freeze in [true, false] {
+        let config = TrainConfig {
+            freeze_obs_norm: freeze,
+            ..small_config(3, 1)
+        };
+        let mut r = Runner::new(Pendulum::new(4), config.clone()).unwrap();
+        r.warm_start(&actor, &norm).unwrap();
+        r.iterate();
+        r.iterate();
+        if freeze {
+            assert_eq!(r.obs_normalizer(), &norm, "frozen statistics");
+        } else {
+            assert_ne!(r.obs_normalizer().stats, norm.stats, "the rollouts update them");
+        }
+        let text = toml::to_string(&config).unwrap();
+        assert_eq!(text.contains("freeze_obs_norm"), freeze, "{text}");
+    }
+}
