@@ -412,7 +412,11 @@ fn a_frozen_normalizer_keeps_the_warm_start_statistics() {
         if freeze {
             assert_eq!(r.obs_normalizer(), &norm, "frozen statistics");
         } else {
-            assert_ne!(r.obs_normalizer().stats, norm.stats, "the rollouts update them");
+            assert_ne!(
+                r.obs_normalizer().stats,
+                norm.stats,
+                "the rollouts update them"
+            );
         }
         let text = toml::to_string(&config).unwrap();
         assert_eq!(text.contains("freeze_obs_norm"), freeze, "{text}");
