@@ -166,8 +166,7 @@ pub fn bench(a: BenchArgs) -> Result<()> {
         anymal::resources::run_memory(obs_dim, a.envs.saturating_add(1), 0, 0),
         &["env.num_envs"],
     )?;
-    // Measured inside the pool, as training steps its environment (see `env.rs`: each worker
-    // then keeps its block of robots from step to step).
+    // Measured inside the pool, as training steps its environment (the caller is a worker).
     super::run::with_pool(threads, move || measure_all(&a, config, threads))
 }
 
