@@ -6,7 +6,7 @@
 //! environment of ROBOTS robots stepped inside a rayon pool of 1 and of 2 threads (as `train`
 //! steps it), and, as the ideal the pool is measured against, two environments of ROBOTS/2
 //! robots each stepped on its own thread at the same time (nothing shared between them but the
-//! machine). docs/benchmarks.md ("Threads") gives the figures.
+//! machine). docs/benchmarks.md ("Threads and the machine's load") gives the figures.
 
 use anymal::config::Config;
 use anymal::env::AnymalEnv;

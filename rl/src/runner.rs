@@ -338,7 +338,7 @@ pub struct Runner<E: VecEnv> {
 
 impl<E: VecEnv> Runner<E> {
     /// A fresh run (networks initialized and the environment reset from `config.seed`).
-    pub fn new(mut env: E, config: TrainConfig) -> Result<Self> {
+    pub fn new(env: E, config: TrainConfig) -> Result<Self> {
         let (n, od, ad) = (env.num_envs(), env.obs_dim(), env.action_dim());
         if n == 0 || od == 0 || ad == 0 {
             return Err(RlError::config(
@@ -351,15 +351,20 @@ impl<E: VecEnv> Runner<E> {
         }
         let mut rng = ChaCha8Rng::seed_from_u64(config.seed);
         let model = ActorCritic::new(od, ad, &config.policy, &mut rng)?;
-        let mut raw = vec![0.0; n * od];
-        env.reset(config.seed, &mut raw);
         let mut runner = Self::assemble(env, config, model)?;
         runner.rng = rng;
-        if !runner.config.freeze_obs_norm {
-            runner.obs_norm.update(&raw);
-        }
-        runner.obs_norm.normalize_into(&raw, &mut runner.obs);
+        runner.env.reset(runner.config.seed, &mut runner.raw);
+        runner.observe_raw();
         Ok(runner)
+    }
+
+    /// Turns the raw observations of `self.raw` into the policy's inputs `self.obs`: updates
+    /// the normalizer's statistics with them (unless `freeze_obs_norm`), then normalizes.
+    fn observe_raw(&mut self) {
+        if !self.config.freeze_obs_norm {
+            self.obs_norm.update(&self.raw);
+        }
+        self.obs_norm.normalize_into(&self.raw, &mut self.obs);
     }
 
     /// Starts PPO from a given actor and observation normalizer (for example cloned from a
@@ -743,10 +748,7 @@ impl<E: VecEnv> Runner<E> {
             if let Some(sc) = &mut self.reward_scaler {
                 sc.scale(&mut self.rewards, &self.rollout.dones[s..s + n]);
             }
-            if !self.config.freeze_obs_norm {
-                self.obs_norm.update(&self.raw);
-            }
-            self.obs_norm.normalize_into(&self.raw, &mut self.obs);
+            self.observe_raw();
             if !self.trunc_idx.is_empty() {
                 let k = self.trunc_idx.len();
                 for (j, &i) in self.trunc_idx.iter().enumerate() {
