@@ -800,15 +800,19 @@ impl Config {
                 c.train.ppo.gamma = 0.995;
                 // Keep the action noise from collapsing (stand-up; self-righting below).
                 c.train.ppo.entropy_coef = 0.01;
-                // Self-righting starts from the cloned teacher (anymal::teacher): PPO refines
-                // it over all falls at once (no tilt curriculum) for 100 iterations, with
-                // action noise of std 0.1 and no entropy bonus (the teacher's roll fails under
-                // noise of std 0.3: docs/results.md).
-                c.train.max_iterations = if self_righting { 100 } else { 500 };
+                // Self-righting starts from the cloned teacher (anymal::teacher) over all falls
+                // at once (no tilt curriculum), with action noise of std 0.1 and no entropy
+                // bonus for any PPO iterations asked for (the teacher's roll fails under noise
+                // of std 0.3: docs/results.md).
+                c.train.max_iterations = if self_righting { 20 } else { 500 };
                 if self_righting {
-                    // The critic learns alone for 20 iterations before PPO moves the cloned
-                    // actor (docs/results.md: the first PPO update from the clone with an
-                    // untrained critic lost half its successes).
+                    // The critic learns alone for 20 iterations before PPO would move the
+                    // cloned actor (docs/results.md: the first PPO update from the clone with an
+                    // untrained critic lost half its successes), and the run stops there: PPO
+                    // after the clone lost successes with every cost set tried (Table 2's, an
+                    // unloaded-feet cost, c_jp 1.0, a success reward; docs/results.md), so the
+                    // defaults ship the clone with a trained critic. More iterations
+                    // (`--iterations`) fine-tune it with PPO.
                     c.train.actor_warmup_iterations = 20;
                     // The clone was fitted to the demonstrations' normalization; letting the
                     // rollouts move it cost 5.7 points of success within 3 s over 1000 falls
