@@ -275,6 +275,10 @@ fn recovery_tasks_train_play_and_eval_and_shipped_policies_are_checked() {
     let config = std::fs::read_to_string(dir.join("sr/anymal.toml")).unwrap();
     assert!(config.contains("task = \"self-righting\""));
     assert!(config.contains("self_collision = true"));
+    // Without the clone the actor trains from the first iteration with a running normalizer.
+    assert!(!config.contains("actor_warmup_iterations"), "{config}");
+    assert!(!config.contains("freeze_obs_norm = true"), "{config}");
+    assert!(config.contains("max_iterations = 2"), "{config}");
     let text = ok(&anymal(
         &["eval", "sr", "--episodes", "3", "--seconds", "0.5"],
         &dir,

@@ -103,7 +103,8 @@ pub struct TrainArgs {
     #[arg(long, value_name = "N", default_value_t = 200)]
     pub record_every: u64,
     /// Self-righting: start PPO from a random network instead of the cloned roll teacher
-    /// (sets self_righting.teacher.enabled = false).
+    /// (sets self_righting.teacher.enabled = false, train.actor_warmup_iterations = 0,
+    /// train.freeze_obs_norm = false and, without --iterations, 100 iterations).
     #[arg(long)]
     pub no_teacher: bool,
 }

@@ -15,6 +15,10 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
 
+/// Training iterations of `train --task self-righting --no-teacher` without `--iterations`
+/// (the embedded defaults' 20 only train the critic of the clone).
+const NO_TEACHER_ITERATIONS: u64 = 100;
+
 /// Name of the full configuration file in a run directory (the only one: the `rl` runner's
 /// own `config.toml` is not written, [`rl::runner::Runner::with_run_dir_config`]).
 pub const RUN_CONFIG: &str = "anymal.toml";
@@ -206,6 +210,13 @@ pub fn train(a: TrainArgs) -> Result<bool> {
         }
         if a.no_teacher {
             c.self_righting.teacher.enabled = false;
+            // No clone to protect: PPO moves the actor from the first iteration, with a
+            // running observation normalizer, for 100 iterations unless told otherwise.
+            c.train.actor_warmup_iterations = 0;
+            c.train.freeze_obs_norm = false;
+            if a.iterations.is_none() {
+                c.train.max_iterations = NO_TEACHER_ITERATIONS;
+            }
         }
         let source = a
             .config
