@@ -340,6 +340,21 @@ fn recovery_tasks_train_play_and_eval_and_shipped_policies_are_checked() {
     ));
     assert!(text.contains("self-righting"), "{text}");
     assert!(dir.join("eval-self-righting.json").is_file());
+    // The same file by its path: the report goes to the working directory too, not beside it.
+    std::fs::remove_file(dir.join("eval-self-righting.json")).unwrap();
+    ok(&anymal(
+        &[
+            "eval",
+            "policies/self-righting.safetensors",
+            "--episodes",
+            "2",
+            "--seconds",
+            "0.3",
+        ],
+        &dir,
+    ));
+    assert!(dir.join("eval-self-righting.json").is_file());
+    assert!(!pol.join("eval.json").exists());
     // Trained with another drive than the manifest says: named.
     std::fs::write(
         pol.join("manifest.toml"),

@@ -155,8 +155,8 @@ pub struct EvalArgs {
     /// Fixed velocity command `vx,vy,yaw` for every episode (default: sampled).
     #[arg(long, value_name = "VX,VY,YAW", allow_hyphen_values = true)]
     pub command: Option<String>,
-    /// Where to write the JSON report (default: RUN_DIR/eval.json; eval-TASK.json for a
-    /// shipped policy).
+    /// Where to write the JSON report (default: RUN_DIR/eval.json; eval-NAME.json in the
+    /// working directory for a shipped policy, by `--task` or by its file).
     #[arg(long, value_name = "FILE")]
     pub json: Option<PathBuf>,
     /// Seed of the episodes.

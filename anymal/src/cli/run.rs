@@ -659,14 +659,17 @@ pub fn resolve(source: &Path) -> Result<Source> {
             });
         }
     }
-    // A shipped policy file: its configuration sits beside it (NAME.toml).
+    // A shipped policy file: its configuration sits beside it (NAME.toml). Named like one
+    // found by `--task`, so that outputs go to the working directory, not into `policies/`.
     let beside = source.with_extension("toml");
     if beside.is_file() {
         return Ok(Source {
-            run_dir: source.parent().unwrap_or(Path::new(".")).to_path_buf(),
+            run_dir: PathBuf::from("."),
             policy_file: source.to_path_buf(),
             config: Config::from_file(&beside)?,
-            shipped: None,
+            shipped: source
+                .file_stem()
+                .map(|stem| stem.to_string_lossy().into_owned()),
         });
     }
     for dir in source.ancestors().skip(1).take(2) {
