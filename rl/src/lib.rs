@@ -10,6 +10,8 @@
 //! - [`distribution`]: pluggable action distributions (the Gaussian);
 //! - [`env`]: the vectorized-environment trait; [`envs`]: pendulum and cart-pole;
 //! - [`normalizer`]: observation normalization and reward scaling;
+//! - [`comm`]: the collective operations of data-parallel training (one process, or MPI
+//!   with the feature `mpi`);
 //! - [`storage`]: rollouts and GAE; [`actor_critic`]: the actor and critic networks with the
 //!   action distribution; [`ppo`]: the PPO update; [`supervised`]: regression of an MLP
 //!   (behaviour cloning);
@@ -27,6 +29,7 @@
 pub mod actor_critic;
 pub mod adam;
 pub mod checkpoint;
+pub mod comm;
 pub mod distribution;
 pub mod env;
 pub mod envs;

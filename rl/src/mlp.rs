@@ -333,6 +333,17 @@ impl<T: Scalar> Mlp<T> {
     pub fn params_mut(&mut self) -> &mut [T] {
         &mut self.params
     }
+    /// Rank 0's parameters copied to every rank of a data-parallel run.
+    pub fn broadcast(&mut self, comm: &dyn crate::comm::Communicator) {
+        if comm.size() == 1 {
+            return;
+        }
+        let mut buf: Vec<f64> = self.params.iter().map(|x| x.f64()).collect();
+        comm.broadcast(&mut buf);
+        for (p, x) in self.params.iter_mut().zip(&buf) {
+            *p = T::of(*x);
+        }
+    }
     /// Range of layer `l`'s weight (row-major `[out, in]`) within the flat parameters.
     pub fn weight_range(&self, l: usize) -> std::ops::Range<usize> {
         let (w, b) = self.offsets[l];

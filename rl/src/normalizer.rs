@@ -1,5 +1,7 @@
 //! Running observation normalization (mergeable across workers) and reward scaling.
 
+use crate::comm::Communicator;
+
 use serde::{Deserialize, Serialize};
 
 /// Running mean and variance of vectors (Chan et al.'s parallel update), in `f64`.
@@ -47,16 +49,59 @@ impl RunningMeanStd {
             other.dim(),
             "RunningMeanStd::merge: widths differ"
         );
-        if other.count == 0.0 {
+        self.merge_parts(other.count, &other.mean, &other.m2);
+    }
+
+    /// [`Self::merge`] of statistics given by their parts (`count`, `mean`, `m2`).
+    pub fn merge_parts(&mut self, count: f64, mean: &[f64], m2: &[f64]) {
+        if count == 0.0 {
             return;
         }
-        let n = self.count + other.count;
+        let n = self.count + count;
         for i in 0..self.dim() {
-            let delta = other.mean[i] - self.mean[i];
-            self.mean[i] += delta * other.count / n;
-            self.m2[i] += other.m2[i] + delta * delta * self.count * other.count / n;
+            let delta = mean[i] - self.mean[i];
+            self.mean[i] += delta * count / n;
+            self.m2[i] += m2[i] + delta * delta * self.count * count / n;
         }
         self.count = n;
+    }
+
+    /// The statistics of a sample-major `batch` of `dim`-wide vectors as one flat record
+    /// `[count, mean (dim), m2 (dim)]` in `out` (`1 + 2 dim` values; two-pass, as
+    /// [`Self::update`] computes them): what the ranks of a data-parallel run exchange.
+    pub fn batch_record(batch: &[f32], dim: usize, out: &mut [f64]) {
+        let n = batch.len() / dim;
+        out[0] = n as f64;
+        let (mean, m2) = out[1..1 + 2 * dim].split_at_mut(dim);
+        mean.fill(0.0);
+        m2.fill(0.0);
+        if n == 0 {
+            return;
+        }
+        for x in batch.chunks_exact(dim) {
+            for (m, v) in mean.iter_mut().zip(x) {
+                *m += *v as f64;
+            }
+        }
+        for m in mean.iter_mut() {
+            *m /= n as f64;
+        }
+        for x in batch.chunks_exact(dim) {
+            for ((s, m), v) in m2.iter_mut().zip(mean.iter()).zip(x) {
+                let e = *v as f64 - m;
+                *s += e * e;
+            }
+        }
+    }
+
+    /// Merges the records of every rank ([`Self::batch_record`], concatenated in rank order
+    /// as [`Communicator::all_gather`] gives them), in rank order: the statistics of the
+    /// union of the ranks' batches.
+    pub fn merge_records(&mut self, records: &[f64]) {
+        let d = self.dim();
+        for r in records.chunks_exact(1 + 2 * d) {
+            self.merge_parts(r[0], &r[1..1 + d], &r[1 + d..1 + 2 * d]);
+        }
     }
 
     /// Adds a sample-major batch of vectors (two-pass statistics of the batch, then a merge);
@@ -113,6 +158,11 @@ pub struct ObsNormalizer {
     shift: Vec<f32>,
     #[serde(skip)]
     scratch: Vec<f64>,
+    // Data-parallel runs: this rank's batch record and every rank's.
+    #[serde(skip)]
+    record: Vec<f64>,
+    #[serde(skip)]
+    records: Vec<f64>,
 }
 
 impl ObsNormalizer {
@@ -127,6 +177,8 @@ impl ObsNormalizer {
             scale: Vec::new(),
             shift: Vec::new(),
             scratch: Vec::new(),
+            record: Vec::new(),
+            records: Vec::new(),
         };
         n.refresh();
         n
@@ -167,6 +219,34 @@ impl ObsNormalizer {
             self.stats.update(batch, &mut self.scratch);
             self.refresh();
         }
+    }
+
+    /// [`Self::update`] in a data-parallel run: every rank's batch statistics are gathered and
+    /// merged in rank order, so all ranks hold the statistics of the union of their batches
+    /// (with one rank, exactly [`Self::update`]).
+    pub fn update_across(&mut self, batch: &[f32], comm: &dyn Communicator) {
+        if comm.size() == 1 {
+            return self.update(batch);
+        }
+        if !self.enabled {
+            return;
+        }
+        let d = self.dim();
+        self.record.resize(1 + 2 * d, 0.0);
+        self.records.resize(comm.size() * (1 + 2 * d), 0.0);
+        RunningMeanStd::batch_record(batch, d, &mut self.record);
+        comm.all_gather(&self.record, &mut self.records);
+        self.stats.merge_records(&self.records);
+        self.refresh();
+    }
+
+    /// Rank 0's statistics copied to every rank.
+    pub fn broadcast(&mut self, comm: &dyn Communicator) {
+        if comm.size() == 1 {
+            return;
+        }
+        broadcast_stats(&mut self.stats, comm);
+        self.refresh();
     }
 
     /// Normalizes a sample-major batch in place.
@@ -215,6 +295,12 @@ impl RewardScaler {
     /// Updates the return statistics with this step's rewards and scales them in place;
     /// `done[i]` ends env `i`'s episode after this reward.
     pub fn scale(&mut self, rewards: &mut [f32], done: &[bool]) {
+        self.scale_across(rewards, done, &crate::comm::SingleProcess)
+    }
+
+    /// [`Self::scale`] in a data-parallel run: the return statistics of every rank's batch
+    /// are merged in rank order, so every rank scales by the same statistics.
+    pub fn scale_across(&mut self, rewards: &mut [f32], done: &[bool], comm: &dyn Communicator) {
         let n = rewards.len() as f64;
         // Batch mean/M2 of the updated returns, merged into the running statistics.
         let mut mean = 0.0;
@@ -224,12 +310,21 @@ impl RewardScaler {
         }
         mean /= n;
         let m2: f64 = self.returns.iter().map(|g| (g - mean).powi(2)).sum();
-        let batch = RunningMeanStd {
-            count: n,
-            mean: vec![mean],
-            m2: vec![m2],
-        };
-        self.stats.merge(&batch);
+        if comm.size() == 1 {
+            self.stats.merge_parts(n, &[mean], &[m2]);
+        } else {
+            let mut all = [0.0; 3 * 64];
+            let w = comm.size();
+            let mut heap;
+            let records: &mut [f64] = if w <= 64 {
+                &mut all[..3 * w]
+            } else {
+                heap = vec![0.0; 3 * w];
+                &mut heap
+            };
+            comm.all_gather(&[n, mean, m2], records);
+            self.stats.merge_records(records);
+        }
         let s = 1.0 / (self.stats.var(0) + self.eps).sqrt();
         for (r, g) in rewards.iter_mut().zip(self.returns.iter_mut().zip(done)) {
             *r = (*r as f64 * s) as f32;
@@ -238,6 +333,19 @@ impl RewardScaler {
             }
         }
     }
+}
+
+/// Rank 0's `stats` copied to every rank.
+pub fn broadcast_stats(stats: &mut RunningMeanStd, comm: &dyn Communicator) {
+    let d = stats.dim();
+    let mut buf = Vec::with_capacity(1 + 2 * d);
+    buf.push(stats.count);
+    buf.extend_from_slice(&stats.mean);
+    buf.extend_from_slice(&stats.m2);
+    comm.broadcast(&mut buf);
+    stats.count = buf[0];
+    stats.mean.copy_from_slice(&buf[1..1 + d]);
+    stats.m2.copy_from_slice(&buf[1 + d..]);
 }
 
 #[cfg(test)]

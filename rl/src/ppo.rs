@@ -11,6 +11,7 @@
 //! [`clipped_surrogate`] and [`clipped_value_loss`] and backpropagated through the networks.
 
 use crate::adam::{clip_global_norm, Adam, AdamConfig};
+use crate::comm::{Communicator, SingleProcess};
 use crate::error::{Result, RlError};
 use crate::mlp::MlpWorkspace;
 use crate::storage::Rollout;
@@ -260,6 +261,10 @@ pub struct Ppo {
     old_params: Vec<f32>,
     perm: Vec<usize>,
     mb: Minibatch,
+    // Data-parallel runs: the sum exchanged per minibatch (gradients, then loss statistics)
+    // and the ranks' rollout sizes.
+    reduce: Vec<f64>,
+    counts: Vec<f64>,
 }
 
 impl Ppo {
@@ -290,15 +295,18 @@ impl Ppo {
             old_params: vec![0.0; np],
             perm: Vec::new(),
             mb: Minibatch::default(),
+            reduce: Vec::new(),
+            counts: Vec::new(),
             config,
         })
     }
 
-    fn ensure(&mut self, r: &Rollout) {
-        let n = r.len();
-        let m = n.div_ceil(self.config.minibatches);
-        if self.perm.len() != n {
-            self.perm = vec![0; n];
+    /// Sizes the buffers for a rollout of `r.len()` local samples out of `total` over all
+    /// ranks.
+    fn ensure(&mut self, r: &Rollout, total: usize) {
+        let m = total.div_ceil(self.config.minibatches).min(r.len());
+        if self.perm.len() != total {
+            self.perm = vec![0; total];
         }
         let mb = &mut self.mb;
         if mb.adv.len() < m {
@@ -328,18 +336,55 @@ impl Ppo {
         rollout: &mut Rollout,
         rng: &mut ChaCha8Rng,
     ) -> UpdateStats {
-        self.ensure(rollout);
+        self.update_distributed(ac, rollout, rng, &SingleProcess)
+    }
+
+    /// [`Self::update`] of one rank of a data-parallel run: the same update as one process
+    /// would make on the union of all ranks' rollouts (rank order), to rounding.
+    ///
+    /// `rng` must be in the same state on every rank: it draws one permutation of the global
+    /// sample indices per epoch, and each minibatch is the global slice of it; every rank
+    /// computes the loss gradient over its own samples of that slice, scaled by the global
+    /// minibatch size, and the sum over ranks is the minibatch's gradient. Advantages are
+    /// normalized with the global mean and standard deviation, the KL of the adaptive learning
+    /// rate is the global mean, and the gradient-norm clip sees the summed gradient, so every
+    /// rank takes the same Adam step. With one rank this is exactly [`Self::update`].
+    pub fn update_distributed(
+        &mut self,
+        ac: &mut ActorCritic,
+        rollout: &mut Rollout,
+        rng: &mut ChaCha8Rng,
+        comm: &dyn Communicator,
+    ) -> UpdateStats {
         let cfg = self.config.clone();
         let n = rollout.len();
-        let explained_variance = explained_variance(&rollout.values, &rollout.returns);
-        if cfg.normalize_advantages && n > 1 {
-            let mean = rollout.advantages.iter().map(|&a| a as f64).sum::<f64>() / n as f64;
-            let var = rollout
+        // The ranks' sizes and this rank's first global index.
+        let (total, offset) = if comm.size() == 1 {
+            (n, 0)
+        } else {
+            self.counts.resize(comm.size(), 0.0);
+            comm.all_gather(&[n as f64], &mut self.counts);
+            let total = self.counts.iter().sum::<f64>() as usize;
+            let offset = self.counts[..comm.rank()].iter().sum::<f64>() as usize;
+            (total, offset)
+        };
+        self.ensure(rollout, total);
+        let explained_variance = if comm.size() == 1 {
+            explained_variance(&rollout.values, &rollout.returns)
+        } else {
+            explained_variance_global(&rollout.values, &rollout.returns, comm)
+        };
+        if cfg.normalize_advantages && total > 1 {
+            let mut s = [rollout.advantages.iter().map(|&a| a as f64).sum::<f64>()];
+            comm.all_reduce_sum(&mut s);
+            let mean = s[0] / total as f64;
+            let mut ss = [rollout
                 .advantages
                 .iter()
                 .map(|&a| (a as f64 - mean).powi(2))
-                .sum::<f64>()
-                / (n - 1) as f64;
+                .sum::<f64>()];
+            comm.all_reduce_sum(&mut ss);
+            let var = ss[0] / (total - 1) as f64;
             let inv = 1.0 / (var.sqrt() + 1e-8);
             for a in &mut rollout.advantages {
                 *a = ((*a as f64 - mean) * inv) as f32;
@@ -357,14 +402,19 @@ impl Ppo {
             }
             self.perm.shuffle(rng);
             for k in 0..cfg.minibatches {
-                let lo = k * n / cfg.minibatches;
-                let hi = (k + 1) * n / cfg.minibatches;
-                let b = hi - lo;
-                if b == 0 {
+                let lo = k * total / cfg.minibatches;
+                let hi = (k + 1) * total / cfg.minibatches;
+                if hi == lo {
                     continue;
                 }
                 let mb = &mut self.mb;
-                for (j, &i) in self.perm[lo..hi].iter().enumerate() {
+                let mut b = 0;
+                for &g in &self.perm[lo..hi] {
+                    let Some(i) = g.checked_sub(offset).filter(|&i| i < n) else {
+                        continue;
+                    };
+                    let j = b;
+                    b += 1;
                     mb.obs[j * od..(j + 1) * od]
                         .copy_from_slice(&rollout.obs[i * od..(i + 1) * od]);
                     mb.actions[j * ad..(j + 1) * ad]
@@ -376,7 +426,7 @@ impl Ppo {
                     mb.ret[j] = rollout.returns[i];
                     mb.old_v[j] = rollout.values[i];
                 }
-                let s = self.minibatch_step(ac, b);
+                let s = self.minibatch_step(ac, b, hi - lo, comm);
                 stats.surrogate_loss += s.surrogate_loss;
                 stats.value_loss += s.value_loss;
                 stats.entropy += s.entropy;
@@ -399,86 +449,125 @@ impl Ppo {
         stats
     }
 
-    fn minibatch_step(&mut self, ac: &mut ActorCritic, b: usize) -> UpdateStats {
+    /// One gradient step on the `b` local samples of a minibatch of `total_b` samples over
+    /// all ranks (`b == total_b` in one process).
+    fn minibatch_step(
+        &mut self,
+        ac: &mut ActorCritic,
+        b: usize,
+        total_b: usize,
+        comm: &dyn Communicator,
+    ) -> UpdateStats {
         let cfg = &self.config;
         let mb = &mut self.mb;
         let (od, ad, dd) = (ac.obs_dim(), ac.dist.action_dim(), ac.dist.input_dim());
         let obs = &mb.obs[..b * od];
         let actions = &mb.actions[..b * ad];
         let mut out = UpdateStats::default();
-
-        // Actor: distribution inputs, KL to the rollout policy, log-probabilities.
-        let mean = ac
-            .actor
-            .forward(&mut self.ws_actor, obs)
-            .expect("minibatch sized for the actor");
-        let kl = ac.dist.kl(&mb.old_out[..b * dd], &self.old_params, mean);
-        out.approx_kl = kl;
-        if self.train_actor {
-            self.lr = adapt_lr(cfg.schedule, self.lr, kl);
-        }
-        let entropy = ac.dist.log_prob(mean, actions, &mut mb.logp[..b]);
-        out.entropy = entropy;
-        let inv_b = 1.0 / b as f64;
-        let mut surr = 0.0;
-        let mut clipped = 0usize;
-        for j in 0..b {
-            let ratio = ((mb.logp[j] - mb.old_logp[j]) as f64).exp();
-            let (l, dl) = clipped_surrogate(ratio, mb.adv[j] as f64, cfg.clip);
-            surr += l;
-            if (ratio - 1.0).abs() > cfg.clip {
-                clipped += 1;
+        // Every per-sample term is scaled by the global minibatch size, so that the ranks'
+        // gradients add up to the minibatch's.
+        let inv_b = 1.0 / total_b as f64;
+        let (mut kl, mut entropy, mut surr, mut vloss, mut clipped) = (0.0, 0.0, 0.0, 0.0, 0usize);
+        if b == 0 {
+            // No local sample in this minibatch: this rank adds nothing to the sum.
+            self.g_actor.fill(0.0);
+            self.g_critic.fill(0.0);
+            self.g_dist.fill(0.0);
+        } else {
+            // Actor: distribution inputs, KL to the rollout policy, log-probabilities.
+            let mean = ac
+                .actor
+                .forward(&mut self.ws_actor, obs)
+                .expect("minibatch sized for the actor");
+            kl = ac.dist.kl(&mb.old_out[..b * dd], &self.old_params, mean);
+            entropy = ac.dist.log_prob(mean, actions, &mut mb.logp[..b]);
+            for j in 0..b {
+                let ratio = ((mb.logp[j] - mb.old_logp[j]) as f64).exp();
+                let (l, dl) = clipped_surrogate(ratio, mb.adv[j] as f64, cfg.clip);
+                surr += l;
+                if (ratio - 1.0).abs() > cfg.clip {
+                    clipped += 1;
+                }
+                mb.dlogp[j] = (dl * ratio * inv_b) as f32;
             }
-            mb.dlogp[j] = (dl * ratio * inv_b) as f32;
-        }
-        out.surrogate_loss = surr * inv_b;
-        out.clip_fraction = clipped as f64 * inv_b;
-        self.g_dist64.fill(0.0);
-        ac.dist.backward(
-            mean,
-            actions,
-            &mb.dlogp[..b],
-            (-cfg.entropy_coef * inv_b) as f32,
-            &mut mb.grad_out[..b * dd],
-            &mut self.g_dist64,
-        );
-        for (g, g64) in self.g_dist.iter_mut().zip(&self.g_dist64) {
-            *g = *g64 as f32;
-        }
-        ac.actor
-            .backward(
-                &mut self.ws_actor,
-                &mb.grad_out[..b * dd],
-                &mut self.g_actor,
-                None,
-            )
-            .expect("sizes checked");
-
-        // Critic.
-        let v = ac
-            .critic
-            .forward(&mut self.ws_critic, obs)
-            .expect("minibatch sized for the critic");
-        let mut vloss = 0.0;
-        for j in 0..b {
-            let (l, dl) = clipped_value_loss(
-                v[j] as f64,
-                mb.old_v[j] as f64,
-                mb.ret[j] as f64,
-                cfg.value_clip,
+            self.g_dist64.fill(0.0);
+            ac.dist.backward(
+                mean,
+                actions,
+                &mb.dlogp[..b],
+                (-cfg.entropy_coef * inv_b) as f32,
+                &mut mb.grad_out[..b * dd],
+                &mut self.g_dist64,
             );
-            vloss += l;
-            mb.grad_v[j] = (cfg.value_coef * dl * inv_b) as f32;
+            for (g, g64) in self.g_dist.iter_mut().zip(&self.g_dist64) {
+                *g = *g64 as f32;
+            }
+            ac.actor
+                .backward(
+                    &mut self.ws_actor,
+                    &mb.grad_out[..b * dd],
+                    &mut self.g_actor,
+                    None,
+                )
+                .expect("sizes checked");
+
+            // Critic.
+            let v = ac
+                .critic
+                .forward(&mut self.ws_critic, obs)
+                .expect("minibatch sized for the critic");
+            for j in 0..b {
+                let (l, dl) = clipped_value_loss(
+                    v[j] as f64,
+                    mb.old_v[j] as f64,
+                    mb.ret[j] as f64,
+                    cfg.value_clip,
+                );
+                vloss += l;
+                mb.grad_v[j] = (cfg.value_coef * dl * inv_b) as f32;
+            }
+            ac.critic
+                .backward(
+                    &mut self.ws_critic,
+                    &mb.grad_v[..b],
+                    &mut self.g_critic,
+                    None,
+                )
+                .expect("sizes checked");
         }
-        out.value_loss = vloss * inv_b;
-        ac.critic
-            .backward(
-                &mut self.ws_critic,
-                &mb.grad_v[..b],
-                &mut self.g_critic,
-                None,
-            )
-            .expect("sizes checked");
+        if comm.size() == 1 {
+            out.approx_kl = kl;
+            out.entropy = entropy;
+            out.surrogate_loss = surr * inv_b;
+            out.clip_fraction = clipped as f64 * inv_b;
+            out.value_loss = vloss * inv_b;
+        } else {
+            // One sum over the ranks: the gradients, then the minibatch's loss statistics
+            // (KL and entropy are means over the local samples: weighted by their count).
+            let bf = b as f64;
+            let r = &mut self.reduce;
+            r.clear();
+            for g in [&self.g_actor, &self.g_critic, &self.g_dist] {
+                r.extend(g.iter().map(|&x| x as f64));
+            }
+            r.extend([kl * bf, entropy * bf, surr, clipped as f64, vloss]);
+            comm.all_reduce_sum(r);
+            let mut it = r.iter();
+            for g in [&mut self.g_actor, &mut self.g_critic, &mut self.g_dist] {
+                for (x, y) in g.iter_mut().zip(&mut it) {
+                    *x = *y as f32;
+                }
+            }
+            let t = &r[r.len() - 5..];
+            out.approx_kl = t[0] * inv_b;
+            out.entropy = t[1] * inv_b;
+            out.surrogate_loss = t[2] * inv_b;
+            out.clip_fraction = t[3] * inv_b;
+            out.value_loss = t[4] * inv_b;
+        }
+        if self.train_actor {
+            self.lr = adapt_lr(cfg.schedule, self.lr, out.approx_kl);
+        }
 
         // Clip, step, project (the critic alone while the actor is held).
         if !self.train_actor {
@@ -507,6 +596,66 @@ impl Ppo {
             ac.dist.project();
         }
         out
+    }
+
+    /// Copies rank 0's optimizer state (learning rate, Adam moments and step counts) to every
+    /// rank ([`Communicator::broadcast`]).
+    pub fn broadcast(&mut self, comm: &dyn Communicator) {
+        if comm.size() == 1 {
+            return;
+        }
+        let mut lr = [self.lr];
+        comm.broadcast(&mut lr);
+        self.lr = lr[0];
+        for adam in [
+            &mut self.adam_actor,
+            &mut self.adam_critic,
+            &mut self.adam_dist,
+        ] {
+            let (m, v) = adam.moments();
+            let mut buf: Vec<f64> = m.iter().chain(v).map(|&x| x as f64).collect();
+            buf.push(adam.steps() as f64);
+            comm.broadcast(&mut buf);
+            let k = m.len();
+            let m: Vec<f32> = buf[..k].iter().map(|&x| x as f32).collect();
+            let v: Vec<f32> = buf[k..2 * k].iter().map(|&x| x as f32).collect();
+            adam.restore(&m, &v, buf[2 * k] as u64);
+        }
+    }
+}
+
+/// [`explained_variance`] over the union of all ranks' rollouts.
+fn explained_variance_global(values: &[f32], returns: &[f32], comm: &dyn Communicator) -> f64 {
+    let mut s = [
+        values.len() as f64,
+        returns.iter().map(|&r| r as f64).sum::<f64>(),
+        returns
+            .iter()
+            .zip(values)
+            .map(|(&r, &v)| (r - v) as f64)
+            .sum::<f64>(),
+    ];
+    comm.all_reduce_sum(&mut s);
+    if s[0] < 2.0 {
+        return 0.0;
+    }
+    let (mr, md) = (s[1] / s[0], s[2] / s[0]);
+    let mut q = [
+        returns
+            .iter()
+            .map(|&r| (r as f64 - mr).powi(2))
+            .sum::<f64>(),
+        returns
+            .iter()
+            .zip(values)
+            .map(|(&r, &v)| ((r - v) as f64 - md).powi(2))
+            .sum::<f64>(),
+    ];
+    comm.all_reduce_sum(&mut q);
+    if q[0] <= 0.0 {
+        0.0
+    } else {
+        1.0 - q[1] / q[0]
     }
 }
 

@@ -22,6 +22,7 @@
 
 use crate::actor_critic::{ActorCritic, PolicyConfig};
 use crate::checkpoint;
+use crate::comm::{Communicator, SingleProcess};
 use crate::env::{Scalars, StepBuffers, VecEnv};
 use crate::error::{Result, RlError};
 use crate::mlp::{Mlp, MlpWorkspace};
@@ -183,6 +184,9 @@ pub struct HookContext<'a, E> {
     pub scalars: &'a mut Scalars,
     /// The progress reporter: [`Progress::println`] prints above the bar (or plainly).
     pub progress: &'a Progress,
+    /// This process's rank in a data-parallel run (0 in one process): only rank 0 logs, so a
+    /// hook that evaluates or writes files does so on rank 0.
+    pub rank: usize,
 }
 
 impl<E> HookContext<'_, E> {
@@ -334,6 +338,11 @@ pub struct Runner<E: VecEnv> {
     resumed: Option<ResumeInfo>,
     // Iterations between two plain progress lines (stdout not a terminal).
     log_every: u64,
+    // The ranks of a data-parallel run ([`Self::with_communicator`]; one process by default)
+    // and the random stream of the update's shuffles, the same on every rank (`None` in one
+    // process: the shuffles draw from `rng`, as they always did).
+    comm: Box<dyn Communicator>,
+    update_rng: Option<ChaCha8Rng>,
 }
 
 impl<E: VecEnv> Runner<E> {
@@ -362,7 +371,7 @@ impl<E: VecEnv> Runner<E> {
     /// the normalizer's statistics with them (unless `freeze_obs_norm`), then normalizes.
     fn observe_raw(&mut self) {
         if !self.config.freeze_obs_norm {
-            self.obs_norm.update(&self.raw);
+            self.obs_norm.update_across(&self.raw, self.comm.as_ref());
         }
         self.obs_norm.normalize_into(&self.raw, &mut self.obs);
     }
@@ -404,9 +413,84 @@ impl<E: VecEnv> Runner<E> {
             .params_mut()
             .copy_from_slice(actor.params());
         self.obs_norm = obs_norm.clone();
-        self.env.reset(self.config.seed, &mut self.raw);
+        self.model.actor.broadcast(self.comm.as_ref());
+        self.obs_norm.broadcast(self.comm.as_ref());
+        let seed = crate::comm::rank_seed(self.config.seed, self.comm.rank());
+        self.env.reset(seed, &mut self.raw);
         self.obs_norm.normalize_into(&self.raw, &mut self.obs);
         Ok(())
+    }
+
+    /// Makes this runner one rank of a data-parallel run over `comm` (see [`crate::comm`]
+    /// and [`Ppo::update_distributed`]): checks that every rank runs the same configuration
+    /// (`config_text`, the application's whole configuration; `None`: the [`TrainConfig`]),
+    /// gives rank `r > 0` its own environment and exploration seed
+    /// ([`crate::comm::rank_seed`]; rank 0 keeps the run's) and resets its environment with
+    /// it, and copies rank 0's training state (parameters, optimizer, normalizer statistics,
+    /// iteration) to every rank. Call it right after [`Self::new`] or [`Self::resume`]-like
+    /// construction and before [`Self::with_run_dir`] (which then writes on rank 0 only).
+    /// From then on every rank must call [`Self::iterate`] / [`Self::train`] in step. With
+    /// one rank nothing changes.
+    pub fn with_communicator(
+        mut self,
+        comm: Box<dyn Communicator>,
+        config_text: Option<&str>,
+    ) -> Result<Self> {
+        self.comm = comm;
+        let comm = self.comm.as_ref();
+        if comm.size() == 1 {
+            return Ok(self);
+        }
+        let own = self.config.to_toml();
+        crate::comm::check_same(comm, config_text.unwrap_or(&own), "configuration")
+            .map_err(|e| RlError::config("mpi", e))?;
+        let mut it = [self.iteration as f64, self.total_steps as f64];
+        comm.broadcast(&mut it);
+        (self.iteration, self.total_steps) = (it[0] as u64, it[1] as u64);
+        self.model.actor.broadcast(comm);
+        self.model.critic.broadcast(comm);
+        let mut d: Vec<f64> = self.model.dist.params().iter().map(|&x| x as f64).collect();
+        comm.broadcast(&mut d);
+        for (p, x) in self.model.dist.params_mut().iter_mut().zip(&d) {
+            *p = *x as f32;
+        }
+        self.ppo.broadcast(comm);
+        self.obs_norm.broadcast(comm);
+        if let Some(sc) = &mut self.reward_scaler {
+            crate::normalizer::broadcast_stats(&mut sc.stats, comm);
+        }
+        // The shuffles: one stream for all ranks, from the seed and the iteration (so a
+        // resumed run draws the same on every rank too).
+        self.update_rng = Some(ChaCha8Rng::seed_from_u64(
+            self.config.seed ^ 0x5EED_0F5A_u64 ^ self.iteration.wrapping_mul(0x9E37_79B9),
+        ));
+        let rank = comm.rank();
+        if rank > 0 {
+            let seed = crate::comm::rank_seed(self.config.seed, rank);
+            self.rng = ChaCha8Rng::seed_from_u64(seed);
+            self.env.reset(seed, &mut self.raw);
+            self.ep_return.fill(0.0);
+            self.ep_len.fill(0);
+            self.noise_fresh.fill(true);
+        }
+        self.obs_norm.normalize_into(&self.raw, &mut self.obs);
+        Ok(self)
+    }
+
+    /// The communicator of the run ([`SingleProcess`] unless [`Self::with_communicator`]).
+    pub fn communicator(&self) -> &dyn Communicator {
+        self.comm.as_ref()
+    }
+
+    /// This process's rank and the number of ranks (0 and 1 in one process).
+    pub fn rank_and_size(&self) -> (usize, usize) {
+        (self.comm.rank(), self.comm.size())
+    }
+
+    /// Stops every rank of the run with exit code `code` (for an error on one rank, which
+    /// would otherwise leave the others waiting in a collective operation).
+    pub fn abort(&self, code: i32) -> ! {
+        self.comm.abort(code)
     }
 
     /// A runner around `model` with fresh optimizer state, buffers and statistics (the
@@ -479,6 +563,8 @@ impl<E: VecEnv> Runner<E> {
             },
             noise_fresh: vec![true; if correlated { n } else { 0 }],
             log_every: 10,
+            comm: Box::new(SingleProcess),
+            update_rng: None,
             metadata: Default::default(),
             resumed: None,
             stop: Arc::new(AtomicBool::new(false)),
@@ -502,7 +588,12 @@ impl<E: VecEnv> Runner<E> {
     /// Rows of `metrics.csv` and TensorBoard events of iterations after the runner's own are
     /// removed first (a run killed after its last checkpoint logged them; the resumed run logs
     /// them again), and so is a partial last row.
+    /// In a data-parallel run only rank 0 writes ([`Self::with_communicator`] first): the
+    /// other ranks return unchanged.
     pub fn with_run_dir_config(mut self, dir: &Path, file_name: &str, text: &str) -> Result<Self> {
+        if self.comm.rank() != 0 {
+            return Ok(self);
+        }
         std::fs::create_dir_all(dir.join("checkpoints"))
             .map_err(|e| RlError::io(dir, "create directory", e))?;
         crate::tensors::write_bytes_atomic(&dir.join(file_name), text.as_bytes())?;
@@ -557,6 +648,44 @@ impl<E: VecEnv> Runner<E> {
         text: &str,
     ) -> Result<Self> {
         Self::resume_in(env, dir, expected, Some((file_name, text)))
+    }
+
+    /// [`Self::resume_with_config`] for one rank of a data-parallel run: every rank reads the
+    /// newest intact checkpoint (the run directory is on a file system all ranks see), then
+    /// [`Self::with_communicator`] (rank 0's state wins, ranks above 0 reset their
+    /// environments) and rank 0 alone writes to the run directory.
+    pub fn resume_distributed(
+        env: E,
+        dir: &Path,
+        expected: Option<(&TrainConfig, &str)>,
+        file_name: &str,
+        text: &str,
+        comm: Box<dyn Communicator>,
+    ) -> Result<Self> {
+        let rank = comm.rank();
+        let checkpoints = dir.join("checkpoints");
+        let found = checkpoint::newest_intact(&checkpoints)?;
+        if let Some((config, prefix)) = expected {
+            checkpoint::check_network(found.file.path(), &found.config, config, prefix)?;
+        }
+        let mut runner = checkpoint::restore(env, &found.file)?;
+        runner.resumed = Some(ResumeInfo {
+            checkpoint: found.file.path().to_path_buf(),
+            iteration: found.iteration,
+            skipped: found.skipped,
+            removed_temporaries: Vec::new(),
+        });
+        let mut runner = runner.with_communicator(comm, Some(text))?;
+        if rank == 0 {
+            for d in [dir, checkpoints.as_path()] {
+                let removed = support::remove_stale_temporaries(d)
+                    .map_err(|e| RlError::io(d, "remove temporary files", e))?;
+                if let Some(info) = &mut runner.resumed {
+                    info.removed_temporaries.extend(removed);
+                }
+            }
+        }
+        runner.with_run_dir_config(dir, file_name, text)
     }
 
     fn resume_in(
@@ -726,7 +855,7 @@ impl<E: VecEnv> Runner<E> {
                     final_obs: &mut self.final_obs,
                 },
             );
-            self.total_steps += n as u64;
+            self.total_steps += (n * self.comm.size()) as u64;
             self.trunc_idx.clear();
             for i in 0..n {
                 self.ep_return[i] += self.rewards[i] as f64;
@@ -746,7 +875,11 @@ impl<E: VecEnv> Runner<E> {
                 }
             }
             if let Some(sc) = &mut self.reward_scaler {
-                sc.scale(&mut self.rewards, &self.rollout.dones[s..s + n]);
+                sc.scale_across(
+                    &mut self.rewards,
+                    &self.rollout.dones[s..s + n],
+                    self.comm.as_ref(),
+                );
             }
             self.observe_raw();
             if !self.trunc_idx.is_empty() {
@@ -785,31 +918,50 @@ impl<E: VecEnv> Runner<E> {
         self.rollout
             .compute_gae(self.config.ppo.gamma as f32, self.config.ppo.lambda as f32);
         self.ppo.train_actor = self.iteration >= self.config.actor_warmup_iterations;
-        let update = self
-            .ppo
-            .update(&mut self.model, &mut self.rollout, &mut self.rng);
+        let comm_before = self.comm.seconds();
+        let update = self.ppo.update_distributed(
+            &mut self.model,
+            &mut self.rollout,
+            self.update_rng.as_mut().unwrap_or(&mut self.rng),
+            self.comm.as_ref(),
+        );
         let t2 = Instant::now();
         self.iteration += 1;
-        let episodes = self.finished.len();
+        // Episodes over all ranks: count, return and length sums, and the longest.
+        let mut ep = [
+            self.finished.len() as f64,
+            self.finished.iter().map(|e| e.0).sum::<f64>(),
+            self.finished.iter().map(|e| e.1 as f64).sum::<f64>(),
+        ];
+        let mut max_length = self.finished.iter().map(|e| e.1).max().unwrap_or(0);
+        if self.comm.size() > 1 {
+            self.comm.all_reduce_sum(&mut ep);
+            let mut all = vec![0.0; self.comm.size()];
+            self.comm.all_gather(&[max_length as f64], &mut all);
+            max_length = all.iter().fold(0.0f64, |a, &b| a.max(b)) as u64;
+        }
+        let episodes = ep[0] as usize;
         let (mean_return, mean_length) = if episodes > 0 {
-            let k = episodes as f64;
-            (
-                self.finished.iter().map(|e| e.0).sum::<f64>() / k,
-                self.finished.iter().map(|e| e.1 as f64).sum::<f64>() / k,
-            )
+            (ep[1] / ep[0], ep[2] / ep[0])
         } else {
             (f64::NAN, f64::NAN)
         };
         let mut scalars = Scalars::new();
         self.env.log_scalars(&mut scalars);
-        let steps = (self.env.num_envs() * self.config.steps_per_env) as f64;
+        if self.comm.size() > 1 {
+            scalars.add(
+                "perf/update_comm_seconds",
+                self.comm.seconds() - comm_before,
+            );
+        }
+        let steps = (self.env.num_envs() * self.config.steps_per_env * self.comm.size()) as f64;
         IterationStats {
             iteration: self.iteration,
             total_steps: self.total_steps,
             episodes,
             mean_return,
             mean_length,
-            max_length: self.finished.iter().map(|e| e.1).max().unwrap_or(0),
+            max_length,
             update,
             steps_per_second: steps / (t2 - t0).as_secs_f64().max(1e-9),
             collect_seconds: (t1 - t0).as_secs_f64(),
@@ -865,10 +1017,17 @@ impl<E: VecEnv> Runner<E> {
                 obs_norm: &self.obs_norm,
                 scalars: &mut extra,
                 progress: &progress,
+                rank: self.comm.rank(),
             });
             stats.scalars = extra;
             self.log_iteration(&stats)?;
-            let stop = self.stop.load(Ordering::SeqCst) || CTRLC.load(Ordering::SeqCst);
+            let mut stop = self.stop.load(Ordering::SeqCst) || CTRLC.load(Ordering::SeqCst);
+            if self.comm.size() > 1 {
+                // A signal on any rank stops every rank after this same iteration.
+                let mut any = [f64::from(u8::from(stop))];
+                self.comm.all_reduce_sum(&mut any);
+                stop = any[0] > 0.0;
+            }
             let every = self.config.checkpoint_every;
             let due = every > 0 && self.iteration % every == 0;
             let last = self.iteration >= self.config.max_iterations;
