@@ -116,7 +116,8 @@ fn main() -> anyhow::Result<()> {
             .collect::<anyhow::Result<_>>()?;
         let mut teacher = Teacher::new(scale);
         for step in 0..steps as u64 {
-            teacher.act(&program, step, dt, &sim.kin.gravity_base, true, &mut action);
+            let q = sim.joint_pos().to_vec();
+            teacher.act(&program, step, dt, &sim.kin.gravity_base, &q, true, &mut action);
             for j in 0..NJ {
                 targets[j] = sitting[j] + scale * f64::from(action[j]).clamp(-clip, clip);
             }

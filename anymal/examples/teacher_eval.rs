@@ -62,7 +62,8 @@ fn diagnose(config: &Config, program: &RollProgram, n: usize) -> anyhow::Result<
     for _ in 0..env.episode_steps() - 1 {
         for (i, r) in env.robots().iter().enumerate() {
             let out = &mut act[i * ad..(i + 1) * ad];
-            teachers[i].act(program, r.steps, dt, &r.sim.kin.gravity_base, true, out);
+            let (g, q) = (&r.sim.kin.gravity_base, r.sim.joint_pos());
+            teachers[i].act(program, r.steps, dt, g, q, true, out);
         }
         env.step(
             &act,

@@ -60,6 +60,15 @@ pub enum TeacherError {
 pub const UPRIGHT_TILT: f64 = 0.5;
 /// The tilt (rad) over which a sitting robot has fallen over again and the teacher rolls anew.
 pub const REROLL_TILT: f64 = 1.3;
+/// Seconds a sitting robot may keep a joint more than [`STUCK_ANGLE`] from the sitting angle
+/// before the teacher stands again (a leg pinned under the base does not move while the base
+/// rests on it).
+pub const STUCK_S: f64 = 0.3;
+/// The joint error (rad, angle distance) over which a sitting robot's joint counts as stuck:
+/// the success state's tolerance ([`crate::config::SuccessConfig`], 0.5 rad).
+pub const STUCK_ANGLE: f64 = 0.5;
+/// Seconds of standing before a new attempt to sit, after a stuck joint ([`STUCK_S`]).
+pub const RESTAND_S: f64 = 0.2;
 /// Settled falls each program of a generation is played from.
 pub const FALLS_PER_PROGRAM: usize = 4;
 /// Programs of a generation that refit the search distribution.
@@ -174,11 +183,15 @@ pub enum Phase {
         /// Whether the mirrored program plays.
         mirror: bool,
     },
-    /// Sitting down since episode step `start`: first standing ([`RollProgram::stand_s`]),
+    /// Sitting down since episode step `start`: first standing (`stand_s` seconds: the
+    /// program's [`RollProgram::stand_s`] the first time, [`RESTAND_S`] after a stuck joint),
     /// then holding the sitting targets (action 0).
     Sit {
-        /// Episode control step at which the robot was first upright in this phase.
+        /// Episode control step at which the robot was first upright in this phase (or at
+        /// which the teacher stood again).
         start: u64,
+        /// Seconds of standing before sitting.
+        stand_s: f64,
     },
 }
 
@@ -193,6 +206,8 @@ pub enum Phase {
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Teacher {
     phase: Option<Phase>,
+    /// Episode step since which a sitting robot has had a joint stuck ([`STUCK_S`]).
+    stuck_since: Option<u64>,
     /// The actions whose targets are the nominal stance.
     stand: [f64; NJ],
 }
@@ -204,7 +219,11 @@ impl Teacher {
         for (j, s) in stand.iter_mut().enumerate() {
             *s = (NOMINAL_JOINTS[j] - SITTING_JOINTS[j]) / action_scale;
         }
-        Self { phase: None, stand }
+        Self {
+            phase: None,
+            stuck_since: None,
+            stand,
+        }
     }
 
     /// The current phase (`None` before the first action of the episode).
@@ -215,28 +234,57 @@ impl Teacher {
     /// Forgets the episode (call when the robot is reset).
     pub fn reset(&mut self) {
         self.phase = None;
+        self.stuck_since = None;
     }
 
     /// The actions at control step `step` of the episode (each `dt` s long) for a robot whose
-    /// base sees gravity `g`; with `sit` false the teacher never sits (the roll stage of the
-    /// search).
+    /// base sees gravity `g` and whose joints are at `q`; with `sit` false the teacher never
+    /// sits (the roll stage of the search). A sitting robot with a joint more than
+    /// [`STUCK_ANGLE`] from sitting for [`STUCK_S`] stands again for [`RESTAND_S`].
+    #[allow(clippy::too_many_arguments)]
     pub fn act(
         &mut self,
         program: &RollProgram,
         step: u64,
         dt: f64,
         g: &[f64; 3],
+        q: &[f64],
         sit: bool,
         out: &mut [f32],
     ) {
         let up = tilt(*g);
+        let sitting_since = |start: u64, stand_s: f64| {
+            (step.saturating_sub(start) as f64) * dt >= stand_s
+        };
+        if let Some(Phase::Sit { start, stand_s }) = self.phase {
+            let stuck = q
+                .iter()
+                .zip(SITTING_JOINTS)
+                .any(|(&a, b)| crate::costs::angle_distance(a, b) > STUCK_ANGLE);
+            if !(stuck && sitting_since(start, stand_s)) {
+                self.stuck_since = None;
+            } else if let Some(t) = self.stuck_since {
+                if (step - t) as f64 * dt >= STUCK_S {
+                    self.phase = Some(Phase::Sit {
+                        start: step,
+                        stand_s: RESTAND_S,
+                    });
+                    self.stuck_since = None;
+                }
+            } else {
+                self.stuck_since = Some(step);
+            }
+        }
         let roll = Phase::Roll {
             start: step,
             mirror: program.mirror_for(g),
         };
         let phase = match self.phase {
             None => roll,
-            Some(Phase::Roll { .. }) if sit && up < UPRIGHT_TILT => Phase::Sit { start: step },
+            Some(Phase::Roll { .. }) if sit && up < UPRIGHT_TILT => Phase::Sit {
+                start: step,
+                stand_s: program.stand_s,
+            },
             Some(Phase::Sit { .. }) if up > REROLL_TILT => roll,
             Some(Phase::Roll { start, mirror })
                 if program.switch_s > 0.0
@@ -252,8 +300,8 @@ impl Teacher {
         self.phase = Some(phase);
         for (j, a) in out.iter_mut().enumerate() {
             *a = match phase {
-                Phase::Sit { start } => {
-                    if (step.saturating_sub(start) as f64) * dt < program.stand_s {
+                Phase::Sit { start, stand_s } => {
+                    if !sitting_since(start, stand_s) {
                         self.stand[j] as f32
                     } else {
                         0.0
@@ -346,7 +394,8 @@ fn play(
             let g = &r.sim.kin.gravity_base;
             min_tilt[i] = min_tilt[i].min(tilt(*g));
             let out = &mut actions[i * ad..(i + 1) * ad];
-            teachers[i].act(&programs[i / FALLS_PER_PROGRAM], step, dt, g, sit, out);
+            let q = r.sim.joint_pos();
+            teachers[i].act(&programs[i / FALLS_PER_PROGRAM], step, dt, g, q, sit, out);
         }
         b.step(env, &actions);
     }
@@ -537,7 +586,7 @@ pub fn clone_into(
             }
             for (i, r) in env.robots().iter().enumerate() {
                 let g = &r.sim.kin.gravity_base;
-                teachers[i].act(program, r.steps, dt, g, true, &mut label);
+                teachers[i].act(program, r.steps, dt, g, r.sim.joint_pos(), true, &mut label);
                 inputs.extend_from_slice(&b.obs[i * od..(i + 1) * od]);
                 targets.extend_from_slice(&label);
                 for (a, l) in actions[i * ad..(i + 1) * ad].iter_mut().zip(&label) {
@@ -615,7 +664,8 @@ pub fn evaluate(
             }
             for (i, r) in env.robots().iter().enumerate() {
                 let out = &mut actions[i * ad..(i + 1) * ad];
-                teachers[i].act(program, r.steps, dt, &r.sim.kin.gravity_base, true, out);
+                let (g, q) = (&r.sim.kin.gravity_base, r.sim.joint_pos());
+                teachers[i].act(program, r.steps, dt, g, q, true, out);
             }
             b.step(&mut env, &actions);
             for i in 0..want {
