@@ -117,7 +117,15 @@ fn main() -> anyhow::Result<()> {
         let mut teacher = Teacher::new(scale);
         for step in 0..steps as u64 {
             let q = sim.joint_pos().to_vec();
-            teacher.act(&program, step, dt, &sim.kin.gravity_base, &q, true, &mut action);
+            teacher.act(
+                &program,
+                step,
+                dt,
+                &sim.kin.gravity_base,
+                &q,
+                true,
+                &mut action,
+            );
             for j in 0..NJ {
                 targets[j] = sitting[j] + scale * f64::from(action[j]).clamp(-clip, clip);
             }

@@ -16,7 +16,8 @@
 //! righted the base within [`RollProgram::switch_s`]; once the base is upright (tilt under
 //! [`UPRIGHT_TILT`]) the teacher stands for [`RollProgram::stand_s`] (a front leg caught under
 //! the base comes free) and then holds the sitting targets (action 0); a sitting robot that
-//! tips over (tilt over [`REROLL_TILT`]) rolls again.
+//! keeps a joint more than [`STUCK_ANGLE`] from sitting for [`STUCK_S`] stands again for
+//! [`RESTAND_S`]; a sitting robot that tips over (tilt over [`REROLL_TILT`]) rolls again.
 //!
 //! The search is the cross-entropy method over `(b, A, φ, f, side, stand_s, switch_s)`: a
 //! diagonal Gaussian, `population` programs a generation, each played from
@@ -253,9 +254,8 @@ impl Teacher {
         out: &mut [f32],
     ) {
         let up = tilt(*g);
-        let sitting_since = |start: u64, stand_s: f64| {
-            (step.saturating_sub(start) as f64) * dt >= stand_s
-        };
+        let sitting_since =
+            |start: u64, stand_s: f64| (step.saturating_sub(start) as f64) * dt >= stand_s;
         if let Some(Phase::Sit { start, stand_s }) = self.phase {
             let stuck = q
                 .iter()

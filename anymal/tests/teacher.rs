@@ -73,32 +73,45 @@ fn the_teacher_rolls_stands_sits_and_rolls_again() {
     let scale = 1.0;
     let on_back = [0.0, -0.2, 0.98];
     let upright = [0.0, 0.0, -1.0];
+    let sit = SITTING_JOINTS;
     let mut t = Teacher::new(scale);
     let mut out = [0.0f32; NJ];
-    t.act(&p, 0, dt, &on_back, true, &mut out);
+    t.act(&p, 0, dt, &on_back, &sit, true, &mut out);
     let mirrored = Phase::Roll {
         start: 0,
         mirror: true,
     };
     assert_eq!(t.phase(), Some(mirrored));
     assert!((f64::from(out[0]) - p.mirrored_action(0, 0.0)).abs() < 1e-6);
-    t.act(&p, 20, dt, &on_back, true, &mut out);
+    t.act(&p, 20, dt, &on_back, &sit, true, &mut out);
     assert!((f64::from(out[5]) - p.mirrored_action(5, 0.2)).abs() < 1e-6);
     // Upright at step 40: stand (nominal targets) for 0.3 s, then sit (action 0).
-    t.act(&p, 40, dt, &upright, true, &mut out);
-    assert_eq!(t.phase(), Some(Phase::Sit { start: 40 }));
+    t.act(&p, 40, dt, &upright, &sit, true, &mut out);
+    assert_eq!(
+        t.phase(),
+        Some(Phase::Sit {
+            start: 40,
+            stand_s: p.stand_s
+        })
+    );
     for j in 0..NJ {
         let stand = (NOMINAL_JOINTS[j] - SITTING_JOINTS[j]) / scale;
         assert!((f64::from(out[j]) - stand).abs() < 1e-6);
     }
-    t.act(&p, 69, dt, &upright, true, &mut out);
+    t.act(&p, 69, dt, &upright, &sit, true, &mut out);
     assert!(out.iter().any(|&a| a != 0.0), "still standing at 0.29 s");
-    t.act(&p, 71, dt, &upright, true, &mut out);
+    t.act(&p, 71, dt, &upright, &sit, true, &mut out);
     assert!(out.iter().all(|&a| a == 0.0), "sitting after 0.3 s");
     // Mildly tilted: still sitting; fallen over again: a new roll, not mirrored this time.
-    t.act(&p, 80, dt, &[0.0, 0.7, -0.7], true, &mut out);
-    assert_eq!(t.phase(), Some(Phase::Sit { start: 40 }));
-    t.act(&p, 90, dt, &[0.0, 0.3, 0.9], true, &mut out);
+    t.act(&p, 80, dt, &[0.0, 0.7, -0.7], &sit, true, &mut out);
+    assert_eq!(
+        t.phase(),
+        Some(Phase::Sit {
+            start: 40,
+            stand_s: p.stand_s
+        })
+    );
+    t.act(&p, 90, dt, &[0.0, 0.3, 0.9], &sit, true, &mut out);
     let again = Phase::Roll {
         start: 90,
         mirror: false,
@@ -106,9 +119,9 @@ fn the_teacher_rolls_stands_sits_and_rolls_again() {
     assert_eq!(t.phase(), Some(again));
     assert!((f64::from(out[0]) - p.action(0, 0.0)).abs() < 1e-6);
     // Not upright 1.5 s later: the roll switches sides.
-    t.act(&p, 239, dt, &on_back, true, &mut out);
+    t.act(&p, 239, dt, &on_back, &sit, true, &mut out);
     assert_eq!(t.phase(), Some(again));
-    t.act(&p, 240, dt, &on_back, true, &mut out);
+    t.act(&p, 240, dt, &on_back, &sit, true, &mut out);
     let switched = Phase::Roll {
         start: 240,
         mirror: true,
@@ -116,12 +129,70 @@ fn the_teacher_rolls_stands_sits_and_rolls_again() {
     assert_eq!(t.phase(), Some(switched));
     // Without sitting (the roll stage of the search) an upright robot keeps rolling.
     let mut roller = Teacher::new(scale);
-    roller.act(&p, 0, dt, &upright, false, &mut out);
-    roller.act(&p, 1, dt, &upright, false, &mut out);
+    roller.act(&p, 0, dt, &upright, &sit, false, &mut out);
+    roller.act(&p, 1, dt, &upright, &sit, false, &mut out);
     assert!(matches!(roller.phase(), Some(Phase::Roll { .. })));
     assert!((f64::from(out[1]) - p.action(1, 0.01)).abs() < 1e-6);
     roller.reset();
     assert_eq!(roller.phase(), None);
+}
+
+/// A sitting robot whose joint stays more than `STUCK_ANGLE` from sitting for `STUCK_S` stands
+/// again for `RESTAND_S` and then sits; a joint that comes within the tolerance resets the clock.
+#[test]
+fn a_stuck_joint_makes_the_teacher_stand_again() {
+    use anymal::teacher::{RESTAND_S, STUCK_ANGLE, STUCK_S};
+    let mut p = program();
+    p.stand_s = 0.1;
+    let dt = 0.01;
+    let upright = [0.0, 0.0, -1.0];
+    let sit = SITTING_JOINTS;
+    let mut stuck = SITTING_JOINTS;
+    stuck[4] += STUCK_ANGLE + 0.5;
+    let mut t = Teacher::new(1.0);
+    let mut out = [0.0f32; NJ];
+    // The first step of an episode rolls; upright at the next, the teacher sits.
+    t.act(&p, 0, dt, &upright, &stuck, true, &mut out);
+    t.act(&p, 1, dt, &upright, &stuck, true, &mut out);
+    let first = Phase::Sit {
+        start: 1,
+        stand_s: 0.1,
+    };
+    assert_eq!(t.phase(), Some(first));
+    // Standing (0.1 s, to step 11) does not count; from step 11 the joint is stuck.
+    let stuck_steps = (STUCK_S / dt).round() as u64;
+    for step in 2..11 + stuck_steps {
+        t.act(&p, step, dt, &upright, &stuck, true, &mut out);
+        assert_eq!(t.phase(), Some(first), "step {step}");
+    }
+    let again = Phase::Sit {
+        start: 11 + stuck_steps,
+        stand_s: RESTAND_S,
+    };
+    t.act(&p, 11 + stuck_steps, dt, &upright, &stuck, true, &mut out);
+    assert_eq!(t.phase(), Some(again));
+    assert!(out.iter().any(|&a| a != 0.0), "standing again");
+    let sits_at = 11 + stuck_steps + (RESTAND_S / dt).round() as u64;
+    t.act(&p, sits_at, dt, &upright, &sit, true, &mut out);
+    assert!(
+        out.iter().all(|&a| a == 0.0),
+        "sitting after the second stand"
+    );
+    // A joint back within the tolerance: no new stand however long it sits.
+    for step in sits_at..sits_at + 100 {
+        t.act(&p, step, dt, &upright, &sit, true, &mut out);
+    }
+    assert_eq!(t.phase(), Some(again));
+    // Stuck, then freed before STUCK_S: the clock starts again.
+    let s0 = sits_at + 100;
+    for step in s0..s0 + stuck_steps - 1 {
+        t.act(&p, step, dt, &upright, &stuck, true, &mut out);
+    }
+    t.act(&p, s0 + stuck_steps - 1, dt, &upright, &sit, true, &mut out);
+    for step in s0 + stuck_steps..s0 + 2 * stuck_steps - 1 {
+        t.act(&p, step, dt, &upright, &stuck, true, &mut out);
+    }
+    assert_eq!(t.phase(), Some(again), "freed in between: no stand yet");
 }
 
 /// The embedded prior parses into a finite program with the documented frequency range.
