@@ -982,8 +982,12 @@ impl<E: VecEnv> Runner<E> {
         &mut self,
         mut hook: impl FnMut(&mut HookContext<'_, E>),
     ) -> Result<TrainSummary> {
+        // Rank 0 alone reports progress in a data-parallel run.
         let progress = Progress::new(
-            ProgressMode::detect(self.config.progress, self.log_every),
+            ProgressMode::detect(
+                self.config.progress && self.comm.rank() == 0,
+                self.log_every,
+            ),
             self.iteration,
             self.config.max_iterations,
         );

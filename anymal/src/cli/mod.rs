@@ -88,7 +88,8 @@ pub struct TrainArgs {
     /// Evaluate every N iterations (0: never).
     #[arg(long, value_name = "N")]
     pub eval_every: Option<u64>,
-    /// Threads for simulation, inference and the update (default: all cores).
+    /// Threads for simulation, inference and the update (default: all cores, shared out
+    /// among the ranks of an MPI run on one machine).
     #[arg(long, value_name = "N")]
     pub threads: Option<usize>,
     /// No progress bar or progress lines (tables, evaluations and messages still print).

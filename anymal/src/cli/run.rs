@@ -253,6 +253,13 @@ pub fn train(a: TrainArgs) -> Result<bool> {
     };
     let mut config = config;
     config.train.progress = !a.quiet;
+    if a.threads.is_none() {
+        // Ranks of an MPI run that share a machine share its cores.
+        let local = ranks_on_this_machine();
+        if local > 1 {
+            config.train.threads = (anymal::resources::cores() / local).max(1);
+        }
+    }
     let threads = config.train.threads;
     let report = Reporting {
         log_every: a.log_every,
@@ -372,6 +379,49 @@ fn write_replay(
     Ok(path)
 }
 
+/// Whether this process was started by an MPI launcher (`mpirun`/`mpiexec` of OpenMPI or
+/// MPICH, or Slurm's `srun`): the environment variables they set for each rank.
+pub fn launched_by_mpi() -> bool {
+    [
+        "OMPI_COMM_WORLD_SIZE",
+        "PMI_SIZE",
+        "PMIX_RANK",
+        "MPI_LOCALNRANKS",
+        "SLURM_STEP_NUM_TASKS",
+    ]
+    .iter()
+    .any(|v| std::env::var_os(v).is_some())
+}
+
+/// How many ranks of an MPI run share this machine (what OpenMPI's and MPICH's launchers tell
+/// each rank; 1 outside MPI).
+pub fn ranks_on_this_machine() -> usize {
+    ["OMPI_COMM_WORLD_LOCAL_SIZE", "MPI_LOCALNRANKS"]
+        .iter()
+        .find_map(|v| std::env::var(v).ok()?.parse().ok())
+        .unwrap_or(1)
+}
+
+/// The communicator of this training process: MPI's world when the program was built with the
+/// feature `mpi` and started by an MPI launcher, else the single process.
+fn communicator() -> Result<Box<dyn rl::comm::Communicator>> {
+    #[cfg(feature = "mpi")]
+    if launched_by_mpi() {
+        return match rl::comm::mpi::Mpi::init() {
+            Some(m) => Ok(Box::new(m)),
+            None => bail!("MPI was initialized twice in this process"),
+        };
+    }
+    #[cfg(not(feature = "mpi"))]
+    if launched_by_mpi() && std::env::var("OMPI_COMM_WORLD_SIZE").is_ok_and(|n| n != "1") {
+        bail!(
+            "started by mpirun with several ranks, but this anymal was built without MPI: build \
+             it with `cargo build --release -p anymal --features mpi` (docs/mpi.md)"
+        );
+    }
+    Ok(Box::new(rl::comm::SingleProcess))
+}
+
 fn train_in_pool(
     config: Config,
     run_dir: PathBuf,
@@ -381,13 +431,16 @@ fn train_in_pool(
     let task = anymal::tasks::make(config.task, &config)?;
     let env = AnymalEnv::new(config.clone(), task.clone(), true)?;
     let text = config.to_toml();
+    let comm = communicator()?;
+    let (rank, world) = (comm.rank(), comm.size());
     let mut runner = if resume {
-        let r = Runner::resume_with_config(
+        let r = Runner::resume_distributed(
             env,
             &run_dir,
             Some((&config.train, "train.")),
             RUN_CONFIG,
             &text,
+            comm,
         )
         .with_context(|| {
             format!(
@@ -395,7 +448,7 @@ fn train_in_pool(
                 run_dir.display()
             )
         })?;
-        if let Some(info) = r.resume_info() {
+        if let Some(info) = r.resume_info().filter(|_| rank == 0) {
             for (path, why) in &info.skipped {
                 eprintln!("skipped checkpoint {}: {why}", path.display());
             }
@@ -412,12 +465,27 @@ fn train_in_pool(
     } else {
         // The runner (networks, buffers) exists before the run directory does: an error up
         // to here leaves nothing behind that would block a rerun.
-        let runner = Runner::new(env, config.train.clone())?;
-        std::fs::create_dir_all(&run_dir)
-            .with_context(|| format!("cannot create run directory {}", run_dir.display()))?;
+        // With several ranks: the same configuration on every rank, checked first; rank 0
+        // alone makes and writes the run directory.
+        let runner =
+            Runner::new(env, config.train.clone())?.with_communicator(comm, Some(&text))?;
+        if rank == 0 {
+            std::fs::create_dir_all(&run_dir)
+                .with_context(|| format!("cannot create run directory {}", run_dir.display()))?;
+        }
         let mut runner = runner.with_run_dir_config(&run_dir, RUN_CONFIG, &text)?;
         if config.task == TaskKind::SelfRighting && config.self_righting.teacher.enabled {
-            teach(&config, &run_dir, &mut runner)?;
+            if rank == 0 {
+                teach(&config, &run_dir, &mut runner)?;
+            } else {
+                // Rank 0 searches and clones the teacher; the warm start copies its actor and
+                // normalizer here.
+                let (actor, norm) = (
+                    runner.model().actor.clone(),
+                    runner.obs_normalizer().clone(),
+                );
+                runner.warm_start(&actor, &norm)?;
+            }
         }
         runner
     };
@@ -426,8 +494,9 @@ fn train_in_pool(
     }
     runner.set_log_every(reporting.log_every);
     runner.set_metadata(CHECKPOINT_CONFIG, config.to_toml());
+    runner.set_metadata("world_size", world.to_string());
     rl::runner::install_ctrlc_handler()?;
-    let mut evaluator = if config.eval.every > 0 {
+    let mut evaluator = if config.eval.every > 0 && rank == 0 {
         Some(Evaluator::new(
             &config,
             task.clone(),
@@ -436,14 +505,21 @@ fn train_in_pool(
     } else {
         None
     };
-    println!(
-        "training {} with {} robots, {} steps each per iteration, {} iterations; run directory {}",
-        config.task.name(),
-        config.env.num_envs,
-        config.train.steps_per_env,
-        config.train.max_iterations,
-        run_dir.display()
-    );
+    if rank == 0 {
+        println!(
+            "training {} with {} robots{}, {} steps each per iteration, {} iterations; run directory {}",
+            config.task.name(),
+            config.env.num_envs,
+            if world > 1 {
+                format!(" on each of {world} MPI ranks")
+            } else {
+                String::new()
+            },
+            config.train.steps_per_env,
+            config.train.max_iterations,
+            run_dir.display()
+        );
+    }
     let start = Instant::now();
     let every = config.eval.every;
     let (episodes, eval_seed) = (config.eval.episodes, config.eval.seed);
@@ -452,7 +528,10 @@ fn train_in_pool(
     let mut hook_error: Option<anyhow::Error> = None;
     let max_iterations = config.train.max_iterations;
     let mut terms = TermTable::default();
-    let summary = runner.train_with(|ctx| {
+    let trained = runner.train_with(|ctx| {
+        if ctx.rank != 0 {
+            return;
+        }
         let it = ctx.stats.iteration;
         terms.add(it, ctx.scalars);
         let report = match evaluator.as_mut() {
@@ -484,9 +563,25 @@ fn train_in_pool(
         if let Some(r) = report {
             last_eval = Some((it, r));
         }
-    })?;
+    });
+    let summary = match trained {
+        Ok(s) => s,
+        // The other ranks would wait for this one forever: stop them all.
+        Err(e) if world > 1 => {
+            eprintln!("error on rank {rank}: {e}");
+            runner.abort(1)
+        }
+        Err(e) => return Err(e.into()),
+    };
     if let Some(e) = hook_error {
+        if world > 1 {
+            eprintln!("error on rank {rank}: {e:#}");
+            runner.abort(1)
+        }
         return Err(e);
+    }
+    if rank != 0 {
+        return Ok(summary.interrupted);
     }
     let wall = start.elapsed().as_secs_f64();
     println!(
@@ -512,6 +607,7 @@ fn train_in_pool(
         "interrupted": summary.interrupted,
         "wall_seconds_this_session": wall,
         "threads": config.train.threads,
+        "world_size": world,
         "last_eval": last_eval.as_ref().map(|(_, r)| r),
         "last_eval_iteration": last_eval.as_ref().map(|(i, _)| i),
     });
