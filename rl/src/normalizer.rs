@@ -105,38 +105,18 @@ impl RunningMeanStd {
     }
 
     /// Adds a sample-major batch of vectors (two-pass statistics of the batch, then a merge);
-    /// `scratch` must hold `2 * dim` values (so the update allocates nothing).
+    /// `scratch` must hold `1 + 2 * dim` values (so the update allocates nothing).
     pub fn update(&mut self, batch: &[f32], scratch: &mut [f64]) {
         let d = self.dim();
-        let n = batch.len() / d;
-        if n == 0 {
+        if batch.len() < d {
             return;
         }
-        let (mean, m2) = scratch[..2 * d].split_at_mut(d);
-        mean.fill(0.0);
-        m2.fill(0.0);
-        for x in batch.chunks_exact(d) {
-            for (m, v) in mean.iter_mut().zip(x) {
-                *m += *v as f64;
-            }
-        }
-        for m in mean.iter_mut() {
-            *m /= n as f64;
-        }
-        for x in batch.chunks_exact(d) {
-            for ((s, m), v) in m2.iter_mut().zip(mean.iter()).zip(x) {
-                let e = *v as f64 - m;
-                *s += e * e;
-            }
-        }
-        let nf = n as f64;
-        let tot = self.count + nf;
-        for i in 0..d {
-            let delta = mean[i] - self.mean[i];
-            self.mean[i] += delta * nf / tot;
-            self.m2[i] += m2[i] + delta * delta * self.count * nf / tot;
-        }
-        self.count = tot;
+        Self::batch_record(batch, d, scratch);
+        let (n, rest) = scratch[..1 + 2 * d]
+            .split_first()
+            .expect("1 + 2 dim values");
+        let (mean, m2) = rest.split_at(d);
+        self.merge_parts(*n, mean, m2);
     }
 }
 
@@ -189,7 +169,7 @@ impl ObsNormalizer {
         let d = self.stats.dim();
         self.scale.resize(d, 1.0);
         self.shift.resize(d, 0.0);
-        self.scratch.resize(2 * d, 0.0);
+        self.scratch.resize(1 + 2 * d, 0.0);
         for i in 0..d {
             if self.enabled && self.stats.count > 0.0 {
                 let s = 1.0 / (self.stats.var(i) + self.eps).sqrt();
@@ -381,7 +361,7 @@ mod tests {
             RunningMeanStd::new(d),
             RunningMeanStd::new(d),
         ];
-        let mut scratch = vec![0.0; 2 * d];
+        let mut scratch = vec![0.0; 1 + 2 * d];
         // Uneven chunks, several updates each.
         let cuts = [0usize, 37, 400, 401, 777, 1000];
         for (k, w) in cuts.windows(2).enumerate() {

@@ -635,7 +635,7 @@ impl<E: VecEnv> Runner<E> {
         dir: &Path,
         expected: Option<(&TrainConfig, &str)>,
     ) -> Result<Self> {
-        Self::resume_in(env, dir, expected, None)
+        Self::resume_in(env, dir, expected, None, Box::new(SingleProcess))
     }
 
     /// [`Self::resume_checked`] for an application that keeps its own configuration file in
@@ -647,7 +647,13 @@ impl<E: VecEnv> Runner<E> {
         file_name: &str,
         text: &str,
     ) -> Result<Self> {
-        Self::resume_in(env, dir, expected, Some((file_name, text)))
+        Self::resume_in(
+            env,
+            dir,
+            expected,
+            Some((file_name, text)),
+            Box::new(SingleProcess),
+        )
     }
 
     /// [`Self::resume_with_config`] for one rank of a data-parallel run: every rank reads the
@@ -662,30 +668,7 @@ impl<E: VecEnv> Runner<E> {
         text: &str,
         comm: Box<dyn Communicator>,
     ) -> Result<Self> {
-        let rank = comm.rank();
-        let checkpoints = dir.join("checkpoints");
-        let found = checkpoint::newest_intact(&checkpoints)?;
-        if let Some((config, prefix)) = expected {
-            checkpoint::check_network(found.file.path(), &found.config, config, prefix)?;
-        }
-        let mut runner = checkpoint::restore(env, &found.file)?;
-        runner.resumed = Some(ResumeInfo {
-            checkpoint: found.file.path().to_path_buf(),
-            iteration: found.iteration,
-            skipped: found.skipped,
-            removed_temporaries: Vec::new(),
-        });
-        let mut runner = runner.with_communicator(comm, Some(text))?;
-        if rank == 0 {
-            for d in [dir, checkpoints.as_path()] {
-                let removed = support::remove_stale_temporaries(d)
-                    .map_err(|e| RlError::io(d, "remove temporary files", e))?;
-                if let Some(info) = &mut runner.resumed {
-                    info.removed_temporaries.extend(removed);
-                }
-            }
-        }
-        runner.with_run_dir_config(dir, file_name, text)
+        Self::resume_in(env, dir, expected, Some((file_name, text)), comm)
     }
 
     fn resume_in(
@@ -693,10 +676,15 @@ impl<E: VecEnv> Runner<E> {
         dir: &Path,
         expected: Option<(&TrainConfig, &str)>,
         run_config: Option<(&str, &str)>,
+        comm: Box<dyn Communicator>,
     ) -> Result<Self> {
         let checkpoints = dir.join("checkpoints");
         let mut removed = Vec::new();
-        for d in [dir, checkpoints.as_path()] {
+        // Rank 0 alone touches the run directory.
+        for d in [dir, checkpoints.as_path()]
+            .into_iter()
+            .filter(|_| comm.rank() == 0)
+        {
             removed.extend(
                 support::remove_stale_temporaries(d)
                     .map_err(|e| RlError::io(d, "remove temporary files", e))?,
@@ -713,6 +701,7 @@ impl<E: VecEnv> Runner<E> {
             skipped: found.skipped,
             removed_temporaries: removed,
         });
+        let runner = runner.with_communicator(comm, run_config.map(|(_, text)| text))?;
         match run_config {
             Some((file_name, text)) => runner.with_run_dir_config(dir, file_name, text),
             None => runner.with_run_dir(dir),

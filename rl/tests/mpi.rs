@@ -14,16 +14,17 @@
 //! - ranks with different configurations refuse to start, on every rank, naming the rank.
 #![cfg(feature = "mpi")]
 
+mod common;
+
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rl::comm::mpi::Mpi;
 use rl::comm::{Communicator, SingleProcess};
-use rl::env::{StepBuffers, VecEnv};
 use rl::envs::CartPole;
 use rl::mlp::Activation;
 use rl::normalizer::{ObsNormalizer, RewardScaler};
 use rl::ppo::{ActorCritic, LrSchedule, PolicyConfig, Ppo, PpoConfig};
-use rl::runner::{Runner, TrainConfig};
+use rl::runner::Runner;
 use rl::storage::Rollout;
 use std::process::Command;
 
@@ -311,76 +312,6 @@ fn rank_statistics_merge() {
     );
 }
 
-fn cartpole_config() -> TrainConfig {
-    TrainConfig {
-        seed: 1,
-        steps_per_env: 128,
-        max_iterations: 100_000 / (16 * 128),
-        reward_scaling: true,
-        checkpoint_every: 0,
-        progress: false,
-        policy: PolicyConfig {
-            actor_hidden: vec![64, 64],
-            critic_hidden: vec![64, 64],
-            activation: Activation::Tanh,
-            init_std: 1.0,
-            min_std: 0.05,
-            actor_output_gain: 0.01,
-            distribution: rl::ppo::DistributionConfig::Gaussian,
-        },
-        ppo: PpoConfig {
-            epochs: 10,
-            minibatches: 4,
-            value_clip: None,
-            value_coef: 0.5,
-            entropy_coef: 0.0,
-            max_grad_norm: Some(0.5),
-            lr: 1e-3,
-            schedule: LrSchedule::Adaptive {
-                desired_kl: 0.01,
-                min_lr: 1e-5,
-                max_lr: 3e-3,
-            },
-            ..PpoConfig::default()
-        },
-        ..TrainConfig::default()
-    }
-}
-
-/// The shortest of `episodes` deterministic cart-pole episodes.
-fn min_length(policy: &mut rl::policy::Policy, seed: u64, episodes: usize) -> u32 {
-    let mut env = CartPole::new(10);
-    let n = env.num_envs();
-    let (od, ad) = (env.obs_dim(), env.action_dim());
-    let (mut obs, mut fin) = (vec![0.0; n * od], vec![0.0; n * od]);
-    let (mut act, mut rew) = (vec![0.0; n * ad], vec![0.0; n]);
-    let (mut term, mut trunc) = (vec![false; n], vec![false; n]);
-    env.reset(seed, &mut obs);
-    let (mut len, mut done, mut min) = (vec![0u32; n], 0, u32::MAX);
-    while done < episodes {
-        policy.act(&obs, &mut act).unwrap();
-        env.step(
-            &act,
-            StepBuffers {
-                obs: &mut obs,
-                rewards: &mut rew,
-                terminated: &mut term,
-                truncated: &mut trunc,
-                final_obs: &mut fin,
-            },
-        );
-        for i in 0..n {
-            len[i] += 1;
-            if term[i] || trunc[i] {
-                min = min.min(len[i]);
-                len[i] = 0;
-                done += 1;
-            }
-        }
-    }
-    min
-}
-
 #[test]
 fn two_ranks_learn_cartpole() {
     mpirun("rank_cartpole");
@@ -390,7 +321,7 @@ fn two_ranks_learn_cartpole() {
 #[ignore = "one rank of two_ranks_learn_cartpole"]
 fn rank_cartpole() {
     let Some(comm) = world() else { return };
-    let cfg = cartpole_config();
+    let cfg = common::cartpole_config(1);
     let runner = Runner::new(CartPole::new(8), cfg.clone()).unwrap();
     let mut runner = runner.with_communicator(Box::new(comm), None).unwrap();
     let (rank, size) = runner.rank_and_size();
@@ -415,7 +346,8 @@ fn rank_cartpole() {
         let mut verdict = [0.0];
         if rank == 0 && s.max_length >= 500 {
             let mut policy = runner.policy();
-            verdict[0] = f64::from(u8::from(min_length(&mut policy, 2001, 50) >= 500));
+            let (_, min_len) = common::evaluate(CartPole::new(10), &mut policy, 2001, 50);
+            verdict[0] = f64::from(u8::from(min_len >= 500));
         }
         runner.communicator().broadcast(&mut verdict);
         if verdict[0] > 0.0 {
@@ -456,7 +388,7 @@ fn rank_stop() {
     let dir = std::path::PathBuf::from(
         String::from_utf8(name.iter().map(|&b| b as u8).collect()).unwrap(),
     );
-    let mut cfg = cartpole_config();
+    let mut cfg = common::cartpole_config(1);
     cfg.max_iterations = 50;
     cfg.steps_per_env = 16;
     let runner = Runner::new(CartPole::new(4), cfg).unwrap();
@@ -505,7 +437,7 @@ fn different_configurations_refuse_to_start() {
 fn rank_config_mismatch() {
     let Some(comm) = world() else { return };
     let rank = comm.rank();
-    let mut cfg = cartpole_config();
+    let mut cfg = common::cartpole_config(1);
     if rank == 1 {
         cfg.steps_per_env = 64;
     }
