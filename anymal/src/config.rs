@@ -601,10 +601,12 @@ impl Default for TeacherConfig {
             roll_generations: 10,
             task_generations: 20,
             demo_robots: 256,
-            demo_episodes: 2,
+            // 6 episodes and 40 epochs instead of 2 and 30: the clone of the same teacher
+            // rights 70.8 % of 1000 falls within 3 s instead of 67.4 % (docs/results.md).
+            demo_episodes: 6,
             dagger_rounds: 0,
             demo_noise: 0.1,
-            epochs: 30,
+            epochs: 40,
             minibatch: 1024,
             lr: 1e-3,
         }
