@@ -259,6 +259,9 @@ pub struct RewardScaler {
     pub gamma: f64,
     /// Variance epsilon.
     pub eps: f64,
+    // Data-parallel runs: every rank's batch record `[count, mean, m2]`.
+    #[serde(skip)]
+    records: Vec<f64>,
 }
 
 impl RewardScaler {
@@ -269,6 +272,7 @@ impl RewardScaler {
             returns: vec![0.0; num_envs],
             gamma,
             eps: 1e-8,
+            records: Vec::new(),
         }
     }
 
@@ -293,17 +297,9 @@ impl RewardScaler {
         if comm.size() == 1 {
             self.stats.merge_parts(n, &[mean], &[m2]);
         } else {
-            let mut all = [0.0; 3 * 64];
-            let w = comm.size();
-            let mut heap;
-            let records: &mut [f64] = if w <= 64 {
-                &mut all[..3 * w]
-            } else {
-                heap = vec![0.0; 3 * w];
-                &mut heap
-            };
-            comm.all_gather(&[n, mean, m2], records);
-            self.stats.merge_records(records);
+            self.records.resize(3 * comm.size(), 0.0);
+            comm.all_gather(&[n, mean, m2], &mut self.records);
+            self.stats.merge_records(&self.records);
         }
         let s = 1.0 / (self.stats.var(0) + self.eps).sqrt();
         for (r, g) in rewards.iter_mut().zip(self.returns.iter_mut().zip(done)) {

@@ -369,11 +369,7 @@ impl Ppo {
             (total, offset)
         };
         self.ensure(rollout, total);
-        let explained_variance = if comm.size() == 1 {
-            explained_variance(&rollout.values, &rollout.returns)
-        } else {
-            explained_variance_global(&rollout.values, &rollout.returns, comm)
-        };
+        let explained_variance = explained_variance_global(&rollout.values, &rollout.returns, comm);
         if cfg.normalize_advantages && total > 1 {
             let mut s = [rollout.advantages.iter().map(|&a| a as f64).sum::<f64>()];
             comm.all_reduce_sum(&mut s);
@@ -624,7 +620,8 @@ impl Ppo {
     }
 }
 
-/// [`explained_variance`] over the union of all ranks' rollouts.
+/// [`explained_variance`] over the union of all ranks' rollouts (two-pass sums, summed over
+/// the ranks).
 fn explained_variance_global(values: &[f32], returns: &[f32], comm: &dyn Communicator) -> f64 {
     let mut s = [
         values.len() as f64,
@@ -661,33 +658,7 @@ fn explained_variance_global(values: &[f32], returns: &[f32], comm: &dyn Communi
 
 /// `1 - Var(returns - values) / Var(returns)` (NaN-free: 0 when the returns are constant).
 pub fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
-    let n = values.len() as f64;
-    if n < 2.0 {
-        return 0.0;
-    }
-    let mr = returns.iter().map(|&r| r as f64).sum::<f64>() / n;
-    let vr = returns
-        .iter()
-        .map(|&r| (r as f64 - mr).powi(2))
-        .sum::<f64>()
-        / n;
-    let md = returns
-        .iter()
-        .zip(values)
-        .map(|(&r, &v)| (r - v) as f64)
-        .sum::<f64>()
-        / n;
-    let vd = returns
-        .iter()
-        .zip(values)
-        .map(|(&r, &v)| ((r - v) as f64 - md).powi(2))
-        .sum::<f64>()
-        / n;
-    if vr <= 0.0 {
-        0.0
-    } else {
-        1.0 - vd / vr
-    }
+    explained_variance_global(values, returns, &SingleProcess)
 }
 
 #[cfg(test)]

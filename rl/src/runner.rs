@@ -343,6 +343,8 @@ pub struct Runner<E: VecEnv> {
     // process: the shuffles draw from `rng`, as they always did).
     comm: Box<dyn Communicator>,
     update_rng: Option<ChaCha8Rng>,
+    // Every rank's longest episode of the iteration (data-parallel runs).
+    gathered: Vec<f64>,
 }
 
 impl<E: VecEnv> Runner<E> {
@@ -565,6 +567,7 @@ impl<E: VecEnv> Runner<E> {
             log_every: 10,
             comm: Box::new(SingleProcess),
             update_rng: None,
+            gathered: Vec::new(),
             metadata: Default::default(),
             resumed: None,
             stop: Arc::new(AtomicBool::new(false)),
@@ -925,9 +928,10 @@ impl<E: VecEnv> Runner<E> {
         let mut max_length = self.finished.iter().map(|e| e.1).max().unwrap_or(0);
         if self.comm.size() > 1 {
             self.comm.all_reduce_sum(&mut ep);
-            let mut all = vec![0.0; self.comm.size()];
-            self.comm.all_gather(&[max_length as f64], &mut all);
-            max_length = all.iter().fold(0.0f64, |a, &b| a.max(b)) as u64;
+            self.gathered.resize(self.comm.size(), 0.0);
+            self.comm
+                .all_gather(&[max_length as f64], &mut self.gathered);
+            max_length = self.gathered.iter().fold(0.0f64, |a, &b| a.max(b)) as u64;
         }
         let episodes = ep[0] as usize;
         let (mean_return, mean_length) = if episodes > 0 {
