@@ -601,9 +601,10 @@ impl Default for TeacherConfig {
             roll_generations: 10,
             task_generations: 20,
             demo_robots: 256,
-            // 6 episodes and 40 epochs instead of 2 and 30: the clone of the same teacher
-            // rights 70.8 % of 1000 falls within 3 s instead of 67.4 % (docs/results.md).
-            demo_episodes: 6,
+            // 12 episodes and 40 epochs instead of 2 and 30: the clone of the same teacher
+            // rights 74.4 % of 1000 falls within 3 s instead of 67.4 % (6 episodes: 70.8 %;
+            // docs/results.md).
+            demo_episodes: 12,
             dagger_rounds: 0,
             demo_noise: 0.1,
             epochs: 40,
