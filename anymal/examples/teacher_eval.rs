@@ -3,7 +3,9 @@
 //! `cargo run --release -p anymal --example teacher_eval -- RUN_DIR [EPISODES] [SIDE]`.
 //! `SIDE` overrides the program's mirroring side (0: never mirror), the environment variables
 //! `STAND` and `SWITCH` its standing and switching times (s), for comparisons; with `DIAG` set
-//! it prints instead the end state of every upright robot of 128 falls that did not succeed.
+//! it prints instead the end state of every upright robot of 128 falls that did not succeed;
+//! with `TIMES` set, for 256 falls, when each was first upright, how many rolls it took and
+//! when it succeeded (where the time of the late ones goes).
 
 use anymal::config::Config;
 use anymal::teacher::{evaluate, RollProgram};
@@ -29,7 +31,10 @@ fn main() -> anyhow::Result<()> {
         program.switch_s = s.parse()?;
     }
     if std::env::var("DIAG").is_ok() {
-        return diagnose(&config, &program, 128);
+        return diagnose(&config, &program, 128, false);
+    }
+    if std::env::var("TIMES").is_ok() {
+        return diagnose(&config, &program, 256, true);
     }
     let t = std::time::Instant::now();
     let report = evaluate(&config, &program, episodes, 256, 1)?;
@@ -39,9 +44,11 @@ fn main() -> anyhow::Result<()> {
 }
 
 /// Plays the teacher on `n` random falls for one evaluation episode and prints the end state
-/// of every upright robot that is not in the success state.
-fn diagnose(config: &Config, program: &RollProgram, n: usize) -> anyhow::Result<()> {
+/// of every upright robot that is not in the success state, or (`times`) the timeline of
+/// every fall.
+fn diagnose(config: &Config, program: &RollProgram, n: usize, times: bool) -> anyhow::Result<()> {
     use anymal::env::AnymalEnv;
+    use anymal::teacher::Phase;
     use anymal::teacher::Teacher;
     use rl::env::{StepBuffers, VecEnv};
     let mut c = config.clone();
@@ -59,11 +66,60 @@ fn diagnose(config: &Config, program: &RollProgram, n: usize) -> anyhow::Result<
     let mut act = vec![0.0f32; n * ad];
     env.reset(1, &mut obs);
     let mut teachers = vec![Teacher::new(c.env.action_scale); n];
+    // Per fall: first upright (s), rolls started, sittings started, restands.
+    let mut first_up = vec![None::<f64>; n];
+    let mut rolls = vec![0usize; n];
+    let mut sits = vec![0usize; n];
+    let mut mirror0 = vec![false; n];
+    let mut g0 = vec![[0.0; 3]; n];
+    // Since when (s) the tilt, joint and feet conditions of the success state have held, and
+    // their values when the success was first recorded.
+    let mut since = vec![[None::<f64>; 3]; n];
+    let mut at_success = vec![[None::<f64>; 3]; n];
+    let sc = c.self_righting.success.clone();
     for _ in 0..env.episode_steps() - 1 {
         for (i, r) in env.robots().iter().enumerate() {
             let out = &mut act[i * ad..(i + 1) * ad];
             let (g, q) = (&r.sim.kin.gravity_base, r.sim.joint_pos());
+            let before = teachers[i].phase();
             teachers[i].act(program, r.steps, dt, g, q, true, out);
+            let after = teachers[i].phase();
+            if before.is_none() {
+                g0[i] = *g;
+            }
+            match (before, after) {
+                (b, Some(Phase::Roll { start, mirror })) if !matches!(b, Some(Phase::Roll { start: s, .. }) if s == start) =>
+                {
+                    if rolls[i] == 0 {
+                        mirror0[i] = mirror;
+                    }
+                    rolls[i] += 1;
+                }
+                (b, Some(Phase::Sit { start, .. })) if !matches!(b, Some(Phase::Sit { start: s, .. }) if s == start) =>
+                {
+                    sits[i] += 1;
+                }
+                _ => {}
+            }
+            if first_up[i].is_none() && anymal::costs::tilt(*g) < anymal::teacher::UPRIGHT_TILT {
+                first_up[i] = Some(r.steps as f64 * dt);
+            }
+            let e = anymal::recovery::end_state(r, &anymal::robot::SITTING_JOINTS);
+            let holds = [
+                e.tilt <= sc.max_tilt,
+                e.max_joint_error <= sc.max_joint_error,
+                e.feet_down == 4,
+            ];
+            for k in 0..3 {
+                since[i][k] = match (holds[k], since[i][k]) {
+                    (false, _) => None,
+                    (true, None) => Some(r.steps as f64 * dt),
+                    (true, s) => s,
+                };
+            }
+            if r.episode.success_time.is_some() && at_success[i][0].is_none() {
+                at_success[i] = since[i];
+            }
         }
         env.step(
             &act,
@@ -75,6 +131,28 @@ fn diagnose(config: &Config, program: &RollProgram, n: usize) -> anyhow::Result<
                 final_obs: &mut fo,
             },
         );
+    }
+    if times {
+        println!(
+            "fall  tilt0  g0y    mirror0  first_up  rolls  sits  success  since(tilt joints feet)"
+        );
+        for (i, r) in env.robots().iter().enumerate() {
+            let fmt = |t: Option<f64>| t.map_or("-".to_string(), |t| format!("{t:.2}"));
+            println!(
+                "{i:4} {:6.2} {:+6.2} {:7} {:>9} {:6} {:5} {:>8} {:>6} {:>6} {:>6}",
+                anymal::costs::tilt(g0[i]),
+                g0[i][1],
+                mirror0[i],
+                fmt(first_up[i]),
+                rolls[i],
+                sits[i],
+                fmt(r.episode.success_time),
+                fmt(at_success[i][0]),
+                fmt(at_success[i][1]),
+                fmt(at_success[i][2])
+            );
+        }
+        return Ok(());
     }
     let goal = anymal::robot::SITTING_JOINTS;
     for (i, r) in env.robots().iter().enumerate() {
