@@ -2,8 +2,7 @@
 //! `anymal.toml`) as `anymal eval` evaluates a policy, and prints the report:
 //! `cargo run --release -p anymal --example teacher_eval -- RUN_DIR [EPISODES] [SIDE]`.
 //! `SIDE` overrides the program's mirroring side (0: never mirror), the environment variables
-//! `STAND`, `SWITCH`, `CHECK` and `CHECK_TILT` its standing, switching and checking times (s)
-//! and its checking tilt (rad), for comparisons; with `DIAG` set
+//! `STAND` and `SWITCH` its standing and switching times (s), for comparisons; with `DIAG` set
 //! it prints instead the end state of every upright robot of 128 falls that did not succeed;
 //! with `TIMES` set, for 256 falls, when each was first upright, how many rolls it took and
 //! when it succeeded (where the time of the late ones goes).
@@ -30,12 +29,6 @@ fn main() -> anyhow::Result<()> {
     }
     if let Ok(s) = std::env::var("SWITCH") {
         program.switch_s = s.parse()?;
-    }
-    if let Ok(s) = std::env::var("CHECK") {
-        program.check_s = s.parse()?;
-    }
-    if let Ok(s) = std::env::var("CHECK_TILT") {
-        program.check_tilt = s.parse()?;
     }
     if std::env::var("DIAG").is_ok() {
         return diagnose(&config, &program, 128, false);
@@ -84,8 +77,6 @@ fn diagnose(config: &Config, program: &RollProgram, n: usize, times: bool) -> an
     let mut since = vec![[None::<f64>; 3]; n];
     let mut at_success = vec![[None::<f64>; 3]; n];
     let sc = c.self_righting.success.clone();
-    // The tilt at 0.25, 0.5, 0.75 and 1.0 s (does a first roll that will fail show early?).
-    let mut tilt_at = vec![[0.0f64; 4]; n];
     for _ in 0..env.episode_steps() - 1 {
         for (i, r) in env.robots().iter().enumerate() {
             let out = &mut act[i * ad..(i + 1) * ad];
@@ -112,11 +103,6 @@ fn diagnose(config: &Config, program: &RollProgram, n: usize, times: bool) -> an
             }
             if first_up[i].is_none() && anymal::costs::tilt(*g) < anymal::teacher::UPRIGHT_TILT {
                 first_up[i] = Some(r.steps as f64 * dt);
-            }
-            for (k, t) in [0.25, 0.5, 0.75, 1.0].iter().enumerate() {
-                if r.steps == (t / dt).round() as u64 {
-                    tilt_at[i][k] = anymal::costs::tilt(*g);
-                }
             }
             let e = anymal::recovery::end_state(r, &anymal::robot::SITTING_JOINTS);
             let holds = [
@@ -153,7 +139,7 @@ fn diagnose(config: &Config, program: &RollProgram, n: usize, times: bool) -> an
         for (i, r) in env.robots().iter().enumerate() {
             let fmt = |t: Option<f64>| t.map_or("-".to_string(), |t| format!("{t:.2}"));
             println!(
-                "{i:4} {:6.2} {:+6.2} {:7} {:>9} {:6} {:5} {:>8} {:>6} {:>6} {:>6}  {:.2} {:.2} {:.2} {:.2}",
+                "{i:4} {:6.2} {:+6.2} {:7} {:>9} {:6} {:5} {:>8} {:>6} {:>6} {:>6}",
                 anymal::costs::tilt(g0[i]),
                 g0[i][1],
                 mirror0[i],
@@ -163,11 +149,7 @@ fn diagnose(config: &Config, program: &RollProgram, n: usize, times: bool) -> an
                 fmt(r.episode.success_time),
                 fmt(at_success[i][0]),
                 fmt(at_success[i][1]),
-                fmt(at_success[i][2]),
-                tilt_at[i][0],
-                tilt_at[i][1],
-                tilt_at[i][2],
-                tilt_at[i][3]
+                fmt(at_success[i][2])
             );
         }
         return Ok(());

@@ -70,10 +70,6 @@ pub const STUCK_S: f64 = 0.3;
 pub const STUCK_ANGLE: f64 = 0.5;
 /// Seconds of standing before a new attempt to sit, after a stuck joint ([`STUCK_S`]).
 pub const RESTAND_S: f64 = 0.2;
-/// Where the search's first-roll check starts ([`RollProgram::check_s`], s).
-pub const CHECK_S: f64 = 0.6;
-/// Where the search's first-roll check tilt starts ([`RollProgram::check_tilt`], rad).
-pub const CHECK_TILT: f64 = 1.8;
 /// Settled falls each program of a generation is played from.
 pub const FALLS_PER_PROGRAM: usize = 4;
 /// Programs of a generation that refit the search distribution.
@@ -107,16 +103,6 @@ pub struct RollProgram {
     /// other side (mirrored the other way); 0 never switches.
     #[serde(default)]
     pub switch_s: f64,
-    /// Seconds into a roll from which the roll is checked: a roll whose base is still tilted
-    /// more than [`RollProgram::check_tilt`] at or after this time starts again on the other
-    /// side at once, before `switch_s`; 0 never checks. Why: of the teacher's first rolls
-    /// that bring the base upright within `switch_s`, none is still tilted more than 1.0 rad
-    /// at 1 s, while half of the failing ones are (docs/results.md, "Where the time goes").
-    #[serde(default)]
-    pub check_s: f64,
-    /// The tilt (rad) over which a checked roll counts as failing ([`RollProgram::check_s`]).
-    #[serde(default)]
-    pub check_tilt: f64,
 }
 
 /// The joint whose action the mirrored program plays for joint `j` (the same joint of the
@@ -129,7 +115,7 @@ pub fn mirror_joint(j: usize) -> (usize, f64) {
 }
 
 impl RollProgram {
-    const DIM: usize = 3 * NJ + 6;
+    const DIM: usize = 3 * NJ + 4;
 
     /// The roll program an earlier search of this project found (the embedded defaults at
     /// commit 298e598, seed 1: 40 generations on back falls, 40 on random falls), with the
@@ -147,14 +133,7 @@ impl RollProgram {
             (p[3 * j], p[3 * j + 1], p[3 * j + 2]) =
                 (self.offset[j], self.amplitude[j], self.phase[j]);
         }
-        p[3 * NJ..].copy_from_slice(&[
-            self.frequency,
-            self.side,
-            self.stand_s,
-            self.switch_s,
-            self.check_s,
-            self.check_tilt,
-        ]);
+        p[3 * NJ..].copy_from_slice(&[self.frequency, self.side, self.stand_s, self.switch_s]);
         p
     }
 
@@ -167,8 +146,6 @@ impl RollProgram {
             side: p[3 * NJ + 1],
             stand_s: p[3 * NJ + 2],
             switch_s: p[3 * NJ + 3],
-            check_s: p[3 * NJ + 4],
-            check_tilt: p[3 * NJ + 5],
         };
         for j in 0..NJ {
             r.offset[j] = p[3 * j];
@@ -193,14 +170,6 @@ impl RollProgram {
     /// program ([`RollProgram::side`]).
     pub fn mirror_for(&self, g: &[f64; 3]) -> bool {
         self.side * g[1] < 0.0
-    }
-
-    /// Whether a roll `t` seconds old whose base is tilted by `tilt` starts again on the other
-    /// side: at `switch_s`, or earlier when the check ([`RollProgram::check_s`]) finds it
-    /// failing; only the episode's first roll (`first`) is checked.
-    pub fn switches(&self, t: f64, tilt: f64, first: bool) -> bool {
-        (self.switch_s > 0.0 && t >= self.switch_s)
-            || (first && self.check_s > 0.0 && t >= self.check_s && tilt > self.check_tilt)
     }
 }
 
@@ -240,9 +209,6 @@ pub struct Teacher {
     phase: Option<Phase>,
     /// Episode step since which a sitting robot has had a joint stuck ([`STUCK_S`]).
     stuck_since: Option<u64>,
-    /// Rolls started in this episode (the check of [`RollProgram::check_s`] applies to the
-    /// first only).
-    rolls: u32,
     /// The actions whose targets are the nominal stance.
     stand: [f64; NJ],
 }
@@ -257,7 +223,6 @@ impl Teacher {
         Self {
             phase: None,
             stuck_since: None,
-            rolls: 0,
             stand,
         }
     }
@@ -271,7 +236,6 @@ impl Teacher {
     pub fn reset(&mut self) {
         self.phase = None;
         self.stuck_since = None;
-        self.rolls = 0;
     }
 
     /// The actions at control step `step` of the episode (each `dt` s long) for a robot whose
@@ -323,11 +287,8 @@ impl Teacher {
             },
             Some(Phase::Sit { .. }) if up > REROLL_TILT => roll,
             Some(Phase::Roll { start, mirror })
-                if program.switches(
-                    step.saturating_sub(start) as f64 * dt,
-                    up,
-                    self.rolls == 1,
-                ) =>
+                if program.switch_s > 0.0
+                    && step.saturating_sub(start) as f64 * dt >= program.switch_s =>
             {
                 Phase::Roll {
                     start: step,
@@ -336,9 +297,6 @@ impl Teacher {
             }
             Some(p) => p,
         };
-        if matches!(phase, Phase::Roll { start, .. } if start == step) {
-            self.rolls += 1;
-        }
         self.phase = Some(phase);
         for (j, a) in out.iter_mut().enumerate() {
             *a = match phase {
@@ -483,11 +441,6 @@ pub fn search(
             *s *= PRIOR_SPREAD;
         }
     }
-    // The first roll's check (the prior has none): at 0.6 s, a tilt over 1.8 rad (with the
-    // program of the defaults of e017a70 these right 78.9 % of 256 falls within 3 s, against
-    // 73.8 % without a check: docs/results.md).
-    (mean[3 * NJ + 4], sd[3 * NJ + 4]) = (CHECK_S, 0.15);
-    (mean[3 * NJ + 5], sd[3 * NJ + 5]) = (CHECK_TILT, 0.3);
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     for stage in [1u8, 2] {
         let (orientation, generations) = if stage == 1 {
@@ -512,9 +465,7 @@ pub fn search(
                                 None | Some(1) => x,
                                 Some(0) => x.clamp(0.2, 3.0),
                                 Some(2) => x.clamp(0.0, 1.0),
-                                Some(3) => x.clamp(0.8, 4.0),
-                                Some(4) => x.clamp(0.2, 1.5),
-                                _ => x.clamp(0.5, PI),
+                                _ => x.clamp(0.8, 4.0),
                             }
                         })
                         .collect()

@@ -23,8 +23,6 @@ fn program() -> RollProgram {
         side: 1.0,
         stand_s: 0.3,
         switch_s: 1.5,
-        check_s: 0.0,
-        check_tilt: 0.0,
     };
     for j in 0..NJ {
         p.offset[j] = 0.1 * j as f64 - 0.5;
