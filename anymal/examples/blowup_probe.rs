@@ -4,6 +4,9 @@
 //! rad/s (env, default 200), with the round, the robot, the step and the contacts of the
 //! robot at that step:
 //! `cargo run --release -p anymal --example blowup_probe -- POLICY [EPISODES]`.
+//! With `TRACE=ROUND,ROBOT,STEP` it plays that round up to that control step and prints every
+//! physics step of the robot's next control step: contacts (kind, bodies, gap, impulse),
+//! joint-limit rows, the solver's iterations and residual, and the fastest joint.
 
 use anymal::config::Config;
 use anymal::env::AnymalEnv;
@@ -34,6 +37,11 @@ fn main() -> anyhow::Result<()> {
     let mut final_obs = vec![0.0; n * od];
     let mut actions = vec![0.0; n * 12];
     let (mut rew, mut term, mut trunc) = (vec![0.0; n], vec![false; n], vec![false; n]);
+    let trace: Option<Vec<u64>> = std::env::var("TRACE").ok().map(|t| {
+        t.split(',')
+            .map(|x| x.parse().expect("TRACE=ROUND,ROBOT,STEP"))
+            .collect()
+    });
     let rounds = episodes.div_ceil(n) as u64;
     let mut found = 0;
     for round in 0..rounds {
@@ -43,6 +51,11 @@ fn main() -> anyhow::Result<()> {
         );
         for step in 0..env.episode_steps() {
             policy.act(&obs, &mut actions)?;
+            if let Some(t) = &trace {
+                if t[0] == round && t[2] == step {
+                    return trace_step(&env, t[1] as usize, &actions[t[1] as usize * 12..][..12]);
+                }
+            }
             env.step(
                 &actions,
                 StepBuffers {
@@ -74,5 +87,77 @@ fn main() -> anyhow::Result<()> {
         }
     }
     println!("{found} control steps over {limit} rad/s in {rounds} rounds of {n}");
+    Ok(())
+}
+
+/// Plays the next control step of robot `i` of `env` with `action` on a copy of it, printing
+/// every physics step.
+fn trace_step(env: &AnymalEnv, i: usize, action: &[f32]) -> anyhow::Result<()> {
+    use actuator::{Actuator, StepInput};
+    let ctx = env.ctx();
+    let mut r = env.robots()[i].clone();
+    let clip = ctx.config.env.action_clip;
+    let mut a = [0.0; 12];
+    for j in 0..12 {
+        a[j] = (action[j] as f64).clamp(-clip, clip);
+    }
+    let mut targets = [0.0; 12];
+    env.task().act(ctx, &mut r, &a, &mut targets);
+    let names = &ctx.shared.robot.model;
+    let sim = &mut r.sim;
+    println!("targets {:?}", targets.map(|t| (t * 100.0).round() / 100.0));
+    println!(
+        "q {:?}",
+        sim.q[7..]
+            .iter()
+            .map(|t| (t * 100.0).round() / 100.0)
+            .collect::<Vec<_>>()
+    );
+    let mut torque = [0.0; 12];
+    let mut tau = vec![0.0; sim.v.len()];
+    for k in 0..ctx.shared.decimation {
+        sim.actuator.step(
+            &StepInput::new(&targets, &sim.q[7..], &sim.v[6..]),
+            &mut torque,
+        )?;
+        tau[6..].copy_from_slice(&torque);
+        let v_before = sim.v.clone();
+        let rep = sim.world.step(&mut sim.q, &mut sim.v, &tau)?;
+        let (jmax, wmax) = (6..sim.v.len())
+            .map(|d| (d - 6, sim.v[d]))
+            .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
+            .unwrap();
+        println!(
+            "physics step {k}: solver {} iterations, residual {:.2e}, converged {}; fastest              joint {jmax} {wmax:.1} rad/s (was {:.1}); base speed {:.2} m/s",
+            rep.solve.iterations,
+            rep.solve.residual,
+            rep.solve.converged,
+            v_before[6 + jmax],
+            sim.v[..3].iter().map(|x| x * x).sum::<f64>().sqrt()
+        );
+        for c in &rep.contacts {
+            println!(
+                "  contact {:?} body {} ({}) shape {} gap {:+.4} normal {:?} impulse {:?}",
+                c.contact.kind,
+                c.contact.body,
+                names.joint(c.contact.body).name,
+                c.contact.shape,
+                c.contact.gap,
+                c.contact
+                    .normal
+                    .map(|x| (x * 100.0).round() / 100.0)
+                    .as_slice(),
+                c.impulse_local
+                    .map(|x| (x * 1000.0).round() / 1000.0)
+                    .as_slice()
+            );
+        }
+        for l in &rep.limits {
+            println!(
+                "  limit joint {} upper {} gap {:+.4} impulse {:.3}",
+                l.joint, l.upper, l.gap, l.impulse
+            );
+        }
+    }
     Ok(())
 }

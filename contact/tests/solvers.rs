@@ -263,3 +263,48 @@ fn solvers_reject_wrong_lambda_length() {
         .solve(&case.problem, &mut l)
         .is_err());
 }
+
+/// A point mass wedged between two penetrating contacts with opposite normals (a shank
+/// pinched between two links of another leg): both ask to separate at 1 m/s, which no impulse
+/// can give, and `G` is singular along equal normal impulses. Without the cap the sweeps grow
+/// the opposing impulses without bound; with it no normal impulse exceeds
+/// `max_velocity_change / G_nn`, and the net velocity change stays bounded.
+#[test]
+fn the_impulse_cap_bounds_a_wedge() {
+    let m = 0.5;
+    // Rows: contact A (t1 = y, t2 = z, n = +x), contact B (t1 = y, t2 = -z, n = -x), one
+    // point mass of mass m: G = J J^T / m.
+    let jac = DMatrix::from_row_slice(
+        6,
+        3,
+        &[
+            0.0, 1.0, 0.0, 0.0, 0.0, 1.0, 1.0, 0.0, 0.0, //
+            0.0, 1.0, 0.0, 0.0, 0.0, -1.0, -1.0, 0.0, 0.0,
+        ],
+    );
+    let g = &jac * jac.transpose() / m;
+    let gflat: Vec<f64> = g.transpose().iter().copied().collect();
+    let c = [0.0, 0.0, -1.0, 0.0, 0.0, -1.0];
+    let problem = ContactProblem::from_dense(&gflat, &c, &[0.8, 0.8], 0).unwrap();
+    let solve = |cap: f64| {
+        let mut lam = vec![0.0; 6];
+        let mut s = BisectionSolver::new(BisectionSettings {
+            max_velocity_change: cap,
+            ..Default::default()
+        });
+        s.solve(&problem, &mut lam).unwrap();
+        lam
+    };
+    let capped = solve(BisectionSettings::default().max_velocity_change);
+    let bound = BisectionSettings::default().max_velocity_change / g[(2, 2)];
+    for k in [2, 5] {
+        assert!(capped[k].is_finite() && capped[k] <= bound * (1.0 + 1e-12));
+    }
+    let dv = (jac.transpose() * DVector::from_column_slice(&capped)) / m;
+    assert!(dv.norm() <= 2.0 * BisectionSettings::default().max_velocity_change);
+    let free = solve(f64::INFINITY);
+    assert!(
+        free[2] > 2.0 * bound,
+        "without the cap the wedge's impulses grow past it: {free:?}"
+    );
+}

@@ -54,6 +54,20 @@ pub struct BisectionSettings {
     pub angle_tolerance: f64,
     /// Maximum number of bisection halvings per contact update.
     pub max_bisections: usize,
+    /// Cap on a contact's impulse (m/s): no contact update gives a normal impulse larger than
+    /// `max_velocity_change / G_nn`, the impulse that by itself would change that contact's
+    /// normal velocity by `max_velocity_change`; a larger one is scaled down along its own
+    /// direction (so it stays in the friction cone). Infinite: no cap (the method as
+    /// published).
+    ///
+    /// Why: a shank wedged between the thigh and the shank of another leg has self-collision
+    /// contacts with nearly opposite normals, both penetrating. Their position corrections ask
+    /// for separation in both directions at once; the Gauss-Seidel sweeps then grow opposing
+    /// impulses of 10^4 N s without converging, and their imperfect cancellation launched a
+    /// self-righting robot 5 m up with a joint at 23,590 rad/s (docs/contact.md, "Impulse
+    /// cap"). A landing or an impact needs a few m/s; the default of 50 m/s binds only in such
+    /// wedges.
+    pub max_velocity_change: f64,
 }
 
 impl Default for BisectionSettings {
@@ -66,6 +80,7 @@ impl Default for BisectionSettings {
             alpha_decay: 0.99,
             angle_tolerance: 1e-12,
             max_bisections: 64,
+            max_velocity_change: 50.0,
         }
     }
 }
@@ -743,9 +758,14 @@ fn sweep(
                     u[1] - (blk[3] * lam[0] + blk[4] * lam[1] + blk[5] * lam[2]),
                     u[2] - (blk[6] * lam[0] + blk[7] * lam[1] + blk[8] * lam[2]),
                 ];
-                let (new, mode) = solve_single(blk, &ginv[idx], &ct, mu[idx], &lam, s);
+                let (mut new, mode) = solve_single(blk, &ginv[idx], &ct, mu[idx], &lam, s);
                 if mode == Mode::Sliding {
                     *sliding_updates += 1;
+                }
+                let cap = s.max_velocity_change / blk[8];
+                if new[2] > cap {
+                    let k = cap / new[2];
+                    new = new.map(|x| x * k);
                 }
                 let scale = blk[0].max(blk[4]).max(blk[8]);
                 let mut delta = [0.0; 3];
