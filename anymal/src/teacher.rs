@@ -21,7 +21,8 @@
 //!
 //! The search is the cross-entropy method over `(b, A, φ, f, side, stand_s, switch_s)`: a
 //! diagonal Gaussian, `population` programs a generation, each played from
-//! [`FALLS_PER_PROGRAM`] settled falls, the best [`ELITE`] refit the mean and standard
+//! [`FALLS_PER_PROGRAM`] settled falls ([`TASK_FALLS_PER_PROGRAM`] in the second stage), the
+//! best [`ELITE`] refit the mean and standard
 //! deviation. It starts from scratch or, by default, around [`RollProgram::prior`] (an earlier
 //! search's result) with [`PRIOR_SPREAD`] of the spread. The first stage scores the roll (the
 //! smallest tilt reached plus half the final tilt) from falls on the back; the second starts
@@ -70,8 +71,12 @@ pub const STUCK_S: f64 = 0.3;
 pub const STUCK_ANGLE: f64 = 0.5;
 /// Seconds of standing before a new attempt to sit, after a stuck joint ([`STUCK_S`]).
 pub const RESTAND_S: f64 = 0.2;
-/// Settled falls each program of a generation is played from.
+/// Settled falls each program of a roll-stage generation is played from.
 pub const FALLS_PER_PROGRAM: usize = 4;
+/// Settled falls each program of a task-stage generation is played from: more than in the roll
+/// stage, because a play's success within the deadline is a noisier score than a roll's tilt
+/// (docs/results.md, "Self-righting").
+pub const TASK_FALLS_PER_PROGRAM: usize = 8;
 /// Programs of a generation that refit the search distribution.
 pub const ELITE: usize = 8;
 /// The search's initial spread around [`RollProgram::prior`], relative to the spread of a
@@ -370,7 +375,7 @@ impl Batch {
     }
 }
 
-/// Plays the teachers of `programs` (each from `FALLS_PER_PROGRAM` falls of `seed`; sitting
+/// Plays the teachers of `programs` (each from `n / programs.len()` falls of `seed`; sitting
 /// once upright when `sit`) for one episode; returns per play the smallest tilt reached, the
 /// final tilt, and the success time if any.
 fn play(
@@ -389,13 +394,14 @@ fn play(
     let mut actions = vec![0.0f32; n * ad];
     let mut min_tilt = vec![f64::INFINITY; n];
     let mut teachers = vec![Teacher::new(c.action_scale); n];
+    let falls = n / programs.len();
     for step in 0..steps as u64 {
         for (i, r) in env.robots().iter().enumerate() {
             let g = &r.sim.kin.gravity_base;
             min_tilt[i] = min_tilt[i].min(tilt(*g));
             let out = &mut actions[i * ad..(i + 1) * ad];
             let q = r.sim.joint_pos();
-            teachers[i].act(&programs[i / FALLS_PER_PROGRAM], step, dt, g, q, sit, out);
+            teachers[i].act(&programs[i / falls], step, dt, g, q, sit, out);
         }
         b.step(env, &actions);
     }
@@ -420,7 +426,6 @@ pub fn search(
     let pop = settings.population.max(ELITE);
     let mut config = config.clone();
     config.task = TaskKind::SelfRighting;
-    config.env.num_envs = pop * FALLS_PER_PROGRAM;
     config.env.stagger_episodes = false;
     let deadline = config.self_righting.success.deadline_s;
     let mut mean = vec![0.0; RollProgram::DIM];
@@ -451,6 +456,12 @@ pub fn search(
             }
             (FallOrientation::Random, settings.task_generations)
         };
+        let per_program = if stage == 1 {
+            FALLS_PER_PROGRAM
+        } else {
+            TASK_FALLS_PER_PROGRAM
+        };
+        config.env.num_envs = pop * per_program;
         config.self_righting.orientation = orientation;
         let task = crate::tasks::make(TaskKind::SelfRighting, &config)?;
         let mut env = AnymalEnv::new(config.clone(), task, false)?;
@@ -490,7 +501,7 @@ pub fn search(
                 })
                 .count();
             let score: Vec<f64> = plays
-                .chunks(FALLS_PER_PROGRAM)
+                .chunks(per_program)
                 .map(|c| c.iter().map(score_of).sum::<f64>() / c.len() as f64)
                 .collect();
             let mut order: Vec<usize> = (0..pop).collect();

@@ -8,6 +8,7 @@ use anymal::config::{Config, TaskKind};
 use anymal::robot::{NJ, NOMINAL_JOINTS, SITTING_JOINTS};
 use anymal::teacher::{
     clone_into, mirror_joint, search, Phase, RollProgram, Teacher, FALLS_PER_PROGRAM,
+    TASK_FALLS_PER_PROGRAM,
 };
 use rand::SeedableRng;
 use rl::mlp::{Activation, Init, Mlp, MlpConfig};
@@ -229,7 +230,8 @@ fn a_small_search_and_clone_run_end_to_end() {
     let p = search(&config, &mut |g| seen.push(*g)).unwrap();
     assert_eq!(seen.len(), 2);
     assert_eq!((seen[0].stage, seen[1].stage), (1, 2));
-    assert!(seen.iter().all(|g| g.plays == 8 * FALLS_PER_PROGRAM));
+    assert_eq!(seen[0].plays, 8 * FALLS_PER_PROGRAM);
+    assert_eq!(seen[1].plays, 8 * TASK_FALLS_PER_PROGRAM);
     assert!(seen
         .iter()
         .all(|g| g.good <= g.plays && g.elite_score.is_finite()));
