@@ -45,7 +45,7 @@ fn every_shipped_policy_still_does_its_job() {
                 assert!(r.mean_speed > 0.6, "{name} walks: {}", r.table());
             }
             TaskKind::SelfRighting | TaskKind::StandUp => {
-                let n = 16;
+                let n = 64;
                 let r = pool.install(|| {
                     let mut ev = Evaluator::new(&config, task, n).unwrap();
                     ev.run(&mut policy, n, 77, None)
@@ -53,8 +53,11 @@ fn every_shipped_policy_still_does_its_job() {
                 let rate = r.success_within_deadline.unwrap();
                 let shipped = figure(&s.entry.eval, "success_within_deadline");
                 // The same policy in the same simulator succeeds about as often as when it was
-                // shipped (16 fixed starts: allow two fewer than its rate).
-                let need = ((shipped * n as f64).floor() - 2.0).max(1.0);
+                // shipped: on 64 fixed starts, at least its rate less three binomial standard
+                // deviations (and less two starts). A change that breaks the behaviour falls far
+                // below (the self-righting policy rights under 30 % of falls without its roll).
+                let sd = (n as f64 * shipped * (1.0 - shipped)).sqrt();
+                let need = (shipped * n as f64 - (3.0 * sd).max(2.0)).floor().max(1.0);
                 assert!(
                     rate * n as f64 >= need,
                     "{name}: {} of {n} within the deadline, shipped with {:.1} %: {}",
