@@ -599,7 +599,7 @@ impl Default for TeacherConfig {
             population: 64,
             prior: true,
             roll_generations: 10,
-            task_generations: 8,
+            task_generations: 15,
             demo_robots: 256,
             // 12 episodes and 40 epochs instead of 2 and 30: the clone of the same teacher
             // rights 74.4 % of 1000 falls within 3 s instead of 67.4 % (6 episodes: 70.8 %;

@@ -76,7 +76,7 @@ pub const FALLS_PER_PROGRAM: usize = 4;
 /// Settled falls each program of a task-stage generation is played from: more than in the roll
 /// stage, because a play's success within the deadline is a noisier score than a roll's tilt
 /// (docs/results.md, "Self-righting").
-pub const TASK_FALLS_PER_PROGRAM: usize = 16;
+pub const TASK_FALLS_PER_PROGRAM: usize = 8;
 /// Programs of a generation that refit the search distribution.
 pub const ELITE: usize = 8;
 /// The search's initial spread around [`RollProgram::prior`], relative to the spread of a
