@@ -45,10 +45,7 @@ fn main() -> anyhow::Result<()> {
     let rounds = episodes.div_ceil(n) as u64;
     let mut found = 0;
     for round in 0..rounds {
-        env.reset(
-            config.eval.seed.wrapping_add(round.wrapping_mul(7919)),
-            &mut obs,
-        );
+        env.reset(anymal::eval::round_seed(config.eval.seed, round), &mut obs);
         for step in 0..env.episode_steps() {
             policy.act(&obs, &mut actions)?;
             if let Some(t) = &trace {
@@ -93,60 +90,43 @@ fn main() -> anyhow::Result<()> {
 /// Plays the next control step of robot `i` of `env` with `action` on a copy of it, printing
 /// every physics step.
 fn trace_step(env: &AnymalEnv, i: usize, action: &[f32]) -> anyhow::Result<()> {
-    use actuator::{Actuator, StepInput};
     let ctx = env.ctx();
     let mut r = env.robots()[i].clone();
-    let clip = ctx.config.env.action_clip;
-    let mut a = [0.0; 12];
-    for j in 0..12 {
-        a[j] = (action[j] as f64).clamp(-clip, clip);
-    }
-    let mut targets = [0.0; 12];
-    env.task().act(ctx, &mut r, &a, &mut targets);
-    let names = &ctx.shared.robot.model;
-    let sim = &mut r.sim;
+    let targets = anymal::env::action_targets(ctx, env.task().as_ref(), &mut r, action);
+    let model = &ctx.shared.robot.model;
+    let mut sim = r.sim;
     println!("targets {:?}", targets.map(|t| (t * 100.0).round() / 100.0));
-    println!(
-        "q {:?}",
-        sim.q[7..]
-            .iter()
+    let round = |x: &[f64]| {
+        x.iter()
             .map(|t| (t * 100.0).round() / 100.0)
             .collect::<Vec<_>>()
-    );
-    let mut torque = [0.0; 12];
-    let mut tau = vec![0.0; sim.v.len()];
-    for k in 0..ctx.shared.decimation {
-        sim.actuator.step(
-            &StepInput::new(&targets, &sim.q[7..], &sim.v[6..]),
-            &mut torque,
-        )?;
-        tau[6..].copy_from_slice(&torque);
-        let v_before = sim.v.clone();
-        let rep = sim.world.step(&mut sim.q, &mut sim.v, &tau)?;
-        let (jmax, wmax) = (6..sim.v.len())
-            .map(|d| (d - 6, sim.v[d]))
+    };
+    println!("q {:?}", round(&sim.q[7..]));
+    let mut v_before = sim.v.clone();
+    sim.control_step_observed(&ctx.shared, &targets, |k, rep, v| {
+        let (jmax, wmax) = (6..v.len())
+            .map(|d| (d - 6, v[d]))
             .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
             .unwrap();
         println!(
-            "physics step {k}: solver {} iterations, residual {:.2e}, converged {}; fastest              joint {jmax} {wmax:.1} rad/s (was {:.1}); base speed {:.2} m/s",
+            "physics step {k}: solver {} iterations, residual {:.2e}, converged {}; fastest \
+             joint {jmax} {wmax:.1} rad/s (was {:.1}); base speed {:.2} m/s",
             rep.solve.iterations,
             rep.solve.residual,
             rep.solve.converged,
             v_before[6 + jmax],
-            sim.v[..3].iter().map(|x| x * x).sum::<f64>().sqrt()
+            v[..3].iter().map(|x| x * x).sum::<f64>().sqrt()
         );
+        v_before.copy_from_slice(v);
         for c in &rep.contacts {
             println!(
                 "  contact {:?} body {} ({}) shape {} gap {:+.4} normal {:?} impulse {:?}",
                 c.contact.kind,
                 c.contact.body,
-                names.joint(c.contact.body).name,
+                model.joint(c.contact.body).name,
                 c.contact.shape,
                 c.contact.gap,
-                c.contact
-                    .normal
-                    .map(|x| (x * 100.0).round() / 100.0)
-                    .as_slice(),
+                round(c.contact.normal.as_slice()),
                 c.impulse_local
                     .map(|x| (x * 1000.0).round() / 1000.0)
                     .as_slice()
@@ -158,6 +138,6 @@ fn trace_step(env: &AnymalEnv, i: usize, action: &[f32]) -> anyhow::Result<()> {
                 l.joint, l.upper, l.gap, l.impulse
             );
         }
-    }
+    })?;
     Ok(())
 }

@@ -57,9 +57,9 @@ fn main() -> anyhow::Result<()> {
         r.samples,
         start.elapsed().as_secs_f64()
     );
-    let dist =
-        rl::distribution::distribution_from_json(&model.dist.to_json(), model.dist.params())?;
-    let mut policy = rl::policy::Policy::new(actor, dist, norm);
+    let mut model = model;
+    model.actor = actor;
+    let mut policy = rl::policy::Policy::from_model(&model, &norm);
     let mut ev = anymal::eval::Evaluator::new(&config, task, 256)?;
     let report = ev.run(&mut policy, episodes, config.eval.seed, None);
     println!("{}", report.table());

@@ -294,6 +294,30 @@ impl AnymalEnv {
     }
 }
 
+/// The joint targets of robot `r` for the policy's `action`: each component clipped to
+/// `env.action_clip` (a non-finite one replaced by 0), then turned into targets by the task
+/// ([`Task::act`]).
+pub fn action_targets(
+    ctx: &TaskCtx,
+    task: &dyn Task,
+    r: &mut RobotState,
+    action: &[f32],
+) -> [f64; NJ] {
+    let clip = ctx.config.env.action_clip;
+    let mut a = [0.0; NJ];
+    for j in 0..NJ {
+        let x = action[j] as f64;
+        a[j] = if x.is_finite() {
+            x.clamp(-clip, clip)
+        } else {
+            0.0
+        };
+    }
+    let mut targets = [0.0; NJ];
+    task.act(ctx, r, &a, &mut targets);
+    targets
+}
+
 /// One robot's control step; returns (reward, terminated, truncated).
 ///
 /// The environment's part is only the simulation and the episode boundary: clip the action,
@@ -313,18 +337,7 @@ fn step_robot(
     episode_steps: u64,
     non_finite: &mut u64,
 ) -> (f32, bool, bool) {
-    let clip = ctx.config.env.action_clip;
-    let mut a = [0.0; NJ];
-    for j in 0..NJ {
-        let x = action[j] as f64;
-        a[j] = if x.is_finite() {
-            x.clamp(-clip, clip)
-        } else {
-            0.0
-        };
-    }
-    let mut targets = [0.0; NJ];
-    task.act(ctx, r, &a, &mut targets);
+    let targets = action_targets(ctx, task, r, action);
     let ok = r.sim.control_step(&ctx.shared, &targets).is_ok() && r.sim.is_finite();
     r.steps += 1;
     let Outcome { reward, terminated } = if ok {

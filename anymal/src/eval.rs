@@ -297,6 +297,12 @@ pub fn success_config(config: &Config, task: TaskKind) -> Option<&SuccessConfig>
     }
 }
 
+/// The reset seed of round `round` of an evaluation with `seed` ([`Evaluator::run`]: each
+/// round resets the whole batch).
+pub fn round_seed(seed: u64, round: u64) -> u64 {
+    seed.wrapping_add(round.wrapping_mul(7919))
+}
+
 /// Something that maps a batch of raw observations to actions (a deterministic policy).
 pub trait Actor {
     /// Writes `actions` (batch × 12) for `obs` (batch × obs_dim).
@@ -361,8 +367,7 @@ impl Evaluator {
         let mut round = 0u64;
         while done.len() < episodes {
             let want = (episodes - done.len()).min(n);
-            self.env
-                .reset(seed.wrapping_add(round.wrapping_mul(7919)), &mut obs);
+            self.env.reset(round_seed(seed, round), &mut obs);
             if let Some(c) = command {
                 for i in 0..n {
                     let r = &mut self.env.robots_mut()[i];

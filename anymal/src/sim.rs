@@ -284,11 +284,23 @@ impl RobotSim {
         shared: &SimShared,
         targets: &[f64; NJ],
     ) -> Result<(), SimError> {
+        self.control_step_observed(shared, targets, |_, _, _| {})
+    }
+
+    /// [`Self::control_step`], calling `observe(k, report, v)` after physics step `k` with
+    /// its report and the new velocities (for diagnostics: the `blowup_probe` example traces
+    /// a step with it; the no-op observer of `control_step` compiles away).
+    pub fn control_step_observed(
+        &mut self,
+        shared: &SimShared,
+        targets: &[f64; NJ],
+        mut observe: impl FnMut(usize, &contact::StepReport, &[f64]),
+    ) -> Result<(), SimError> {
         let n = shared.decimation;
         let inv_n = 1.0 / n as f64;
         let mut s = ControlSummary::default();
         let class = &shared.robot.body_class;
-        for _ in 0..n {
+        for k in 0..n {
             self.actuator.step(
                 &StepInput::new(targets, &self.q[7..], &self.v[6..]),
                 &mut self.torque,
@@ -296,6 +308,7 @@ impl RobotSim {
             self.tau[..6].fill(0.0);
             self.tau[6..].copy_from_slice(&self.torque);
             let report = self.world.step(&mut self.q, &mut self.v, &self.tau)?;
+            observe(k, report, &self.v);
             if !report.solve.converged {
                 s.unconverged += 1;
             }

@@ -308,3 +308,23 @@ fn the_impulse_cap_bounds_a_wedge() {
         "without the cap the wedge's impulses grow past it: {free:?}"
     );
 }
+
+/// A cap of zero, below zero or NaN is refused with an error naming the setting.
+#[test]
+fn a_non_positive_impulse_cap_is_refused() {
+    let problem = ContactProblem::from_dense(
+        &[1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0],
+        &[0.0, 0.0, -1.0],
+        &[0.5],
+        0,
+    )
+    .unwrap();
+    for cap in [0.0, -1.0, f64::NAN] {
+        let mut s = BisectionSolver::new(BisectionSettings {
+            max_velocity_change: cap,
+            ..Default::default()
+        });
+        let err = s.solve(&problem, &mut [0.0; 3]).unwrap_err().to_string();
+        assert!(err.contains("max_velocity_change"), "{err}");
+    }
+}

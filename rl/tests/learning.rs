@@ -14,57 +14,21 @@ mod common;
 
 use common::{cartpole_config, evaluate};
 use rl::envs::{CartPole, Pendulum};
-use rl::mlp::Activation;
-use rl::ppo::{LrSchedule, PolicyConfig, PpoConfig};
 use rl::runner::{Runner, TrainConfig};
 
 fn verbose() -> bool {
     std::env::var("RL_LEARNING_VERBOSE").is_ok()
 }
 
+/// The cart-pole recipe with the pendulum's rollout (64 environments x 64 steps, 300k steps),
+/// 8 minibatches and gamma 0.95.
 fn pendulum_config(seed: u64) -> TrainConfig {
-    TrainConfig {
-        seed,
-        steps_per_env: 64,
-        max_iterations: 300_000 / (64 * 64),
-        normalize_obs: true,
-        obs_clip: 5.0,
-        reward_scaling: true,
-        checkpoint_every: 0,
-        progress: false,
-        threads: 1,
-        exploration_correlation: 0.0,
-        actor_warmup_iterations: 0,
-        freeze_obs_norm: false,
-        policy: PolicyConfig {
-            actor_hidden: vec![64, 64],
-            critic_hidden: vec![64, 64],
-            activation: Activation::Tanh,
-            init_std: 1.0,
-            min_std: 0.05,
-            actor_output_gain: 0.01,
-            distribution: rl::ppo::DistributionConfig::Gaussian,
-        },
-        ppo: PpoConfig {
-            epochs: 10,
-            minibatches: 8,
-            clip: 0.2,
-            value_clip: None,
-            value_coef: 0.5,
-            entropy_coef: 0.0,
-            gamma: 0.95,
-            lambda: 0.95,
-            max_grad_norm: Some(0.5),
-            lr: 1e-3,
-            schedule: LrSchedule::Adaptive {
-                desired_kl: 0.01,
-                min_lr: 1e-5,
-                max_lr: 3e-3,
-            },
-            normalize_advantages: true,
-            ..PpoConfig::default()
-        },
-    }
+    let mut c = cartpole_config(seed);
+    c.steps_per_env = 64;
+    c.max_iterations = 300_000 / (64 * 64);
+    c.ppo.minibatches = 8;
+    c.ppo.gamma = 0.95;
+    c
 }
 
 fn learn_pendulum(seed: u64) {

@@ -734,6 +734,16 @@ fn sweep(
     sliding_updates: &mut usize,
 ) -> Result<SolveStats, ContactError> {
     let nc = mu.len();
+    // A cap of zero or below would flip or erase every normal impulse.
+    if s.max_velocity_change.is_nan() || s.max_velocity_change <= 0.0 {
+        return Err(ContactError::InvalidInput {
+            what: "BisectionSettings::max_velocity_change".into(),
+            detail: format!(
+                "{} m/s: expected a positive cap (or infinity for none)",
+                s.max_velocity_change
+            ),
+        });
+    }
     let mut alpha = s.alpha_init;
     let mut residual = f64::INFINITY;
     let mut iterations = 0;
