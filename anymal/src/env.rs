@@ -287,6 +287,35 @@ impl AnymalEnv {
         self.robots[i].sim.reset(&self.ctx.shared, q, v)
     }
 
+    /// Resets every robot as [`VecEnv::reset`] does, except that robot `i` draws its episode
+    /// from the generator of robot `i % period`: the robots come in groups of `period` that
+    /// start from the same falls (common random numbers, so that a search compares its
+    /// candidates on the same starts). `period` 0 is taken as 1; `period = num_envs` is the
+    /// plain reset.
+    pub fn reset_paired(&mut self, seed: u64, period: usize, obs: &mut [f32]) {
+        let period = period.max(1);
+        let od = self.task.obs_dim();
+        let (ctx, task, noisy) = (&self.ctx, &*self.task, self.noisy);
+        let non_finite = &mut self.non_finite;
+        self.robots
+            .par_iter_mut()
+            .zip(obs.par_chunks_mut(od))
+            .zip(non_finite.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, ((r, o), nf))| {
+                r.rng = ChaCha8Rng::seed_from_u64(robot_seed(seed, i % period));
+                r.sim.actuator.reseed(seed, (i % period) as u64);
+                r.term_sums.clear();
+                r.last_episode = None;
+                if task.reset(ctx, r).is_err() {
+                    *nf += 1;
+                    let _ = task.reset(ctx, r);
+                }
+                task.observe(ctx, r, noisy, o);
+            });
+        self.steps_since_log = 0;
+    }
+
     /// Writes robot `i`'s observation (without noise unless the environment is noisy).
     pub fn observe(&mut self, i: usize, out: &mut [f32]) {
         self.task
@@ -384,26 +413,7 @@ impl VecEnv for AnymalEnv {
     }
 
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
-        let od = self.task.obs_dim();
-        let (ctx, task, noisy) = (&self.ctx, &*self.task, self.noisy);
-        let non_finite = &mut self.non_finite;
-        self.robots
-            .par_iter_mut()
-            .zip(obs.par_chunks_mut(od))
-            .zip(non_finite.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, ((r, o), nf))| {
-                r.rng = ChaCha8Rng::seed_from_u64(robot_seed(seed, i));
-                r.sim.actuator.reseed(seed, i as u64);
-                r.term_sums.clear();
-                r.last_episode = None;
-                if task.reset(ctx, r).is_err() {
-                    *nf += 1;
-                    let _ = task.reset(ctx, r);
-                }
-                task.observe(ctx, r, noisy, o);
-            });
-        self.steps_since_log = 0;
+        self.reset_paired(seed, self.robots.len(), obs);
     }
 
     fn step(&mut self, actions: &[f32], out: StepBuffers<'_>) {

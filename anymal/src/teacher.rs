@@ -71,6 +71,13 @@ pub const STUCK_S: f64 = 0.3;
 pub const STUCK_ANGLE: f64 = 0.5;
 /// Seconds of standing before a new attempt to sit, after a stuck joint ([`STUCK_S`]).
 pub const RESTAND_S: f64 = 0.2;
+/// The largest sitting tilt ([`RollProgram::sit_tilt`]) the search tries: under
+/// [`REROLL_TILT`], so that a robot that sits does not count as fallen over at once.
+pub const SIT_TILT_MAX: f64 = 1.25;
+/// Mean and standard deviation of the sitting tilt (rad) at the start of the task stage
+/// (the roll stage never sits): around the best of a hand sweep with one program searched
+/// for 0.5 rad (0.5 / 0.8 / 1.1 rad: 79.5 / 79.6 / 82.4 % of 1000 falls within 3 s).
+pub const SIT_TILT_START: (f64, f64) = (1.1, 0.15);
 /// Settled falls each program of a roll-stage generation is played from.
 pub const FALLS_PER_PROGRAM: usize = 4;
 /// Settled falls each program of a task-stage generation is played from: more than in the roll
@@ -108,6 +115,16 @@ pub struct RollProgram {
     /// other side (mirrored the other way); 0 never switches.
     #[serde(default)]
     pub switch_s: f64,
+    /// The tilt (rad) under which a rolling robot counts as upright and the teacher starts to
+    /// sit (stands first for `stand_s`); [`UPRIGHT_TILT`] in programs written before it was
+    /// searched. A robot that lies tilted up to about 1 rad on its side usually comes upright
+    /// by standing and sitting, faster than by a roll (docs/results.md, "Self-righting").
+    #[serde(default = "default_sit_tilt")]
+    pub sit_tilt: f64,
+}
+
+fn default_sit_tilt() -> f64 {
+    UPRIGHT_TILT
 }
 
 /// The joint whose action the mirrored program plays for joint `j` (the same joint of the
@@ -120,7 +137,7 @@ pub fn mirror_joint(j: usize) -> (usize, f64) {
 }
 
 impl RollProgram {
-    const DIM: usize = 3 * NJ + 4;
+    const DIM: usize = 3 * NJ + 5;
 
     /// The roll program an earlier search of this project found (the embedded defaults at
     /// commit 298e598, seed 1: 40 generations on back falls, 40 on random falls), with the
@@ -138,7 +155,13 @@ impl RollProgram {
             (p[3 * j], p[3 * j + 1], p[3 * j + 2]) =
                 (self.offset[j], self.amplitude[j], self.phase[j]);
         }
-        p[3 * NJ..].copy_from_slice(&[self.frequency, self.side, self.stand_s, self.switch_s]);
+        p[3 * NJ..].copy_from_slice(&[
+            self.frequency,
+            self.side,
+            self.stand_s,
+            self.switch_s,
+            self.sit_tilt,
+        ]);
         p
     }
 
@@ -151,6 +174,7 @@ impl RollProgram {
             side: p[3 * NJ + 1],
             stand_s: p[3 * NJ + 2],
             switch_s: p[3 * NJ + 3],
+            sit_tilt: p[3 * NJ + 4],
         };
         for j in 0..NJ {
             r.offset[j] = p[3 * j];
@@ -286,7 +310,7 @@ impl Teacher {
         };
         let phase = match self.phase {
             None => roll,
-            Some(Phase::Roll { .. }) if sit && up < UPRIGHT_TILT => Phase::Sit {
+            Some(Phase::Roll { .. }) if sit && up < program.sit_tilt => Phase::Sit {
                 start: step,
                 stand_s: program.stand_s,
             },
@@ -387,14 +411,16 @@ fn play(
     let n = env.num_envs();
     let ad = env.action_dim();
     let mut b = Batch::new(env);
-    env.reset(seed, &mut b.obs);
+    let falls = n / programs.len();
+    // Every program plays the same falls (common random numbers): the elite is chosen on
+    // the programs, not on the luck of their falls.
+    env.reset_paired(seed, falls, &mut b.obs);
     let c = &env.ctx().config.env;
     let dt = c.physics_dt * c.decimation as f64;
     let steps = ((c.episode_s / dt) as usize).saturating_sub(1);
     let mut actions = vec![0.0f32; n * ad];
     let mut min_tilt = vec![f64::INFINITY; n];
     let mut teachers = vec![Teacher::new(c.action_scale); n];
-    let falls = n / programs.len();
     for step in 0..steps as u64 {
         for (i, r) in env.robots().iter().enumerate() {
             let g = &r.sim.kin.gravity_base;
@@ -438,6 +464,7 @@ pub fn search(
     (mean[3 * NJ + 1], sd[3 * NJ + 1]) = (0.0, 1.0);
     (mean[3 * NJ + 2], sd[3 * NJ + 2]) = (0.3, 0.15);
     (mean[3 * NJ + 3], sd[3 * NJ + 3]) = (1.5, 0.3);
+    (mean[3 * NJ + 4], sd[3 * NJ + 4]) = (UPRIGHT_TILT, 0.0);
     if settings.prior {
         // Around the prior, the sinusoid narrower; the side, standing and switching times
         // keep their spread.
@@ -454,6 +481,8 @@ pub fn search(
             for s in sd.iter_mut() {
                 *s *= 0.3;
             }
+            // The roll stage never sits: the sitting tilt starts here.
+            (mean[3 * NJ + 4], sd[3 * NJ + 4]) = SIT_TILT_START;
             (FallOrientation::Random, settings.task_generations)
         };
         let per_program = if stage == 1 {
@@ -476,6 +505,7 @@ pub fn search(
                                 None | Some(1) => x,
                                 Some(0) => x.clamp(0.2, 3.0),
                                 Some(2) => x.clamp(0.0, 1.0),
+                                Some(4) => x.clamp(0.3, SIT_TILT_MAX),
                                 _ => x.clamp(0.8, 4.0),
                             }
                         })

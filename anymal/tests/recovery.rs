@@ -247,6 +247,43 @@ fn fallen_starts_are_fallen_and_varied() {
     assert!(resting * 5 >= n * 3, "{resting} of {n} at rest");
 }
 
+/// A paired reset gives robots `i` and `i + period` the same fall (the search's common random
+/// numbers) and different falls within a group; a plain reset of the same seed gives robot
+/// `i < period` the same fall as the paired one.
+#[test]
+fn a_paired_reset_repeats_the_falls_of_the_first_group() {
+    let (n, period) = (6, 3);
+    let mut e = env(TaskKind::SelfRighting, n);
+    let mut b = Bufs::new(n, e.obs_dim());
+    e.reset_paired(5, period, &mut b.obs);
+    let state = |r: &anymal::task::RobotState| {
+        let mut s = r.sim.joint_pos().to_vec();
+        s.extend(r.sim.kin.gravity_base);
+        s
+    };
+    let paired: Vec<Vec<f64>> = e.robots().iter().map(state).collect();
+    let od = e.obs_dim();
+    for i in 0..n - period {
+        assert_eq!(
+            paired[i],
+            paired[i + period],
+            "robot {i} and {}",
+            i + period
+        );
+        assert_eq!(
+            b.obs[i * od..(i + 1) * od],
+            b.obs[(i + period) * od..(i + period + 1) * od]
+        );
+    }
+    assert_ne!(paired[0], paired[1]);
+    assert_ne!(paired[1], paired[2]);
+    e.reset(5, &mut b.obs);
+    for (i, p) in paired.iter().enumerate().take(period) {
+        assert_eq!(&state(&e.robots()[i]), p, "robot {i}");
+    }
+    assert_ne!(state(&e.robots()[period]), paired[period]);
+}
+
 #[test]
 fn sitting_starts_have_four_feet_down() {
     let n = 12;

@@ -8,7 +8,7 @@ use anymal::config::{Config, TaskKind};
 use anymal::robot::{NJ, NOMINAL_JOINTS, SITTING_JOINTS};
 use anymal::teacher::{
     clone_into, mirror_joint, search, Phase, RollProgram, Teacher, FALLS_PER_PROGRAM,
-    TASK_FALLS_PER_PROGRAM,
+    TASK_FALLS_PER_PROGRAM, UPRIGHT_TILT,
 };
 use rand::SeedableRng;
 use rl::mlp::{Activation, Init, Mlp, MlpConfig};
@@ -24,6 +24,7 @@ fn program() -> RollProgram {
         side: 1.0,
         stand_s: 0.3,
         switch_s: 1.5,
+        sit_tilt: anymal::teacher::UPRIGHT_TILT,
     };
     for j in 0..NJ {
         p.offset[j] = 0.1 * j as f64 - 0.5;
@@ -196,12 +197,38 @@ fn a_stuck_joint_makes_the_teacher_stand_again() {
     assert_eq!(t.phase(), Some(again), "freed in between: no stand yet");
 }
 
-/// The embedded prior parses into a finite program with the documented frequency range.
+/// A rolling robot sits once its tilt is under the program's sitting tilt, not before.
+#[test]
+fn the_teacher_sits_under_the_programs_sitting_tilt() {
+    let (dt, scale) = (0.01, 1.0);
+    let sit = SITTING_JOINTS;
+    let on_back = [0.0, 0.2, 0.98];
+    // Tilted 0.9 rad on its side.
+    let tilted = [0.0, 0.9f64.sin(), -0.9f64.cos()];
+    let mut out = [0.0f32; NJ];
+    for (sit_tilt, sits) in [(UPRIGHT_TILT, false), (1.0, true)] {
+        let mut p = program();
+        p.sit_tilt = sit_tilt;
+        let mut t = Teacher::new(scale);
+        t.act(&p, 0, dt, &on_back, &sit, true, &mut out);
+        t.act(&p, 1, dt, &tilted, &sit, true, &mut out);
+        assert_eq!(
+            matches!(t.phase(), Some(Phase::Sit { start: 1, .. })),
+            sits,
+            "sitting tilt {sit_tilt}: {:?}",
+            t.phase()
+        );
+    }
+}
+
+/// The embedded prior parses into a finite program with the documented frequency range; a
+/// program written before the sitting tilt was searched sits under [`UPRIGHT_TILT`].
 #[test]
 fn the_prior_program_parses() {
     let p = RollProgram::prior();
     assert!((0.2..=3.0).contains(&p.frequency));
     assert!(p.stand_s >= 0.0 && p.switch_s >= 0.0);
+    assert_eq!(p.sit_tilt, UPRIGHT_TILT);
     assert!(p
         .offset
         .iter()
