@@ -601,10 +601,11 @@ impl Default for TeacherConfig {
             roll_generations: 10,
             task_generations: 15,
             demo_robots: 256,
-            // 12 episodes and 40 epochs instead of 2 and 30: the clone of the same teacher
-            // rights 74.4 % of 1000 falls within 3 s instead of 67.4 % (6 episodes: 70.8 %;
-            // docs/results.md).
-            demo_episodes: 12,
+            // 20 episodes and 40 epochs instead of 2 and 30: the clone of the same teacher
+            // rights 84.1 % of 1000 falls within 3 s instead of 79.1 % with 12 episodes
+            // (docs/results.md; with an earlier teacher 2 / 6 / 12 episodes gave 67.4 / 70.8 /
+            // 74.4 %).
+            demo_episodes: 20,
             dagger_rounds: 0,
             demo_noise: 0.1,
             epochs: 40,
