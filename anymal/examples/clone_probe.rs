@@ -22,8 +22,9 @@ fn main() -> anyhow::Result<()> {
         &std::fs::read_to_string(&path)?,
         &path.display().to_string(),
     )?;
-    let program: RollProgram =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("teacher.json"))?)?;
+    let program: RollProgram = serde_json::from_str(&std::fs::read_to_string(
+        dir.join(anymal::teacher::PROGRAM_FILE),
+    )?)?;
     let t = &mut config.self_righting.teacher;
     t.demo_episodes = var("DEMO_EPISODES").unwrap_or(t.demo_episodes);
     t.demo_robots = var("DEMO_ROBOTS").unwrap_or(t.demo_robots);

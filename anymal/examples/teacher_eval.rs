@@ -19,8 +19,9 @@ fn main() -> anyhow::Result<()> {
         &std::fs::read_to_string(&path)?,
         &path.display().to_string(),
     )?;
-    let mut program: RollProgram =
-        serde_json::from_str(&std::fs::read_to_string(dir.join("teacher.json"))?)?;
+    let mut program: RollProgram = serde_json::from_str(&std::fs::read_to_string(
+        dir.join(anymal::teacher::PROGRAM_FILE),
+    )?)?;
     if let Some(s) = args.get(3) {
         program.side = s.parse()?;
     }

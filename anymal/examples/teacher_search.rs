@@ -28,7 +28,7 @@ fn main() -> anyhow::Result<()> {
         );
     })?;
     std::fs::write(
-        out.join("teacher.json"),
+        out.join(anymal::teacher::PROGRAM_FILE),
         serde_json::to_string_pretty(&program)?,
     )?;
     println!(

@@ -13,15 +13,16 @@
 //! played inside a small closed loop, the [`Teacher`]: the roll starts at the start of the
 //! episode, mirrored (left and right legs swapped) when the robot lies on the side the program
 //! does not prefer ([`RollProgram::side`]), and starts again on the other side when it has not
-//! righted the base within [`RollProgram::switch_s`]; once the base is upright (tilt under
-//! [`UPRIGHT_TILT`]) the teacher stands for [`RollProgram::stand_s`] (a front leg caught under
+//! righted the base within [`RollProgram::switch_s`]; once the base is upright enough (tilt
+//! under [`RollProgram::sit_tilt`]) the teacher stands for [`RollProgram::stand_s`] (a front leg caught under
 //! the base comes free) and then holds the sitting targets (action 0); a sitting robot that
 //! keeps a joint more than [`STUCK_ANGLE`] from sitting for [`STUCK_S`] stands again for
 //! [`RESTAND_S`]; a sitting robot that tips over (tilt over [`REROLL_TILT`]) rolls again.
 //!
-//! The search is the cross-entropy method over `(b, A, φ, f, side, stand_s, switch_s)`: a
-//! diagonal Gaussian, `population` programs a generation, each played from
-//! [`FALLS_PER_PROGRAM`] settled falls ([`TASK_FALLS_PER_PROGRAM`] in the second stage), the
+//! The search is the cross-entropy method over `(b, A, φ, f, side, stand_s, switch_s,
+//! sit_tilt)`: a diagonal Gaussian, `population` programs a generation, each played from the
+//! same [`FALLS_PER_PROGRAM`] settled falls ([`TASK_FALLS_PER_PROGRAM`] in the second stage;
+//! [`AnymalEnv::reset_paired`]), the
 //! best [`ELITE`] refit the mean and standard
 //! deviation. It starts from scratch or, by default, around [`RollProgram::prior`] (an earlier
 //! search's result) with [`PRIOR_SPREAD`] of the spread. The first stage scores the roll (the
@@ -58,8 +59,12 @@ pub enum TeacherError {
     Fit(#[from] rl::RlError),
 }
 
-/// The tilt (rad) under which the base counts as upright and the teacher starts to sit.
+/// The tilt (rad) under which the base counts as upright: a roll of the search's first stage
+/// that reaches it has succeeded, and programs written before [`RollProgram::sit_tilt`] was
+/// searched sit under it.
 pub const UPRIGHT_TILT: f64 = 0.5;
+/// File of a run directory that holds the searched program (JSON).
+pub const PROGRAM_FILE: &str = "teacher.json";
 /// The tilt (rad) over which a sitting robot has fallen over again and the teacher rolls anew.
 pub const REROLL_TILT: f64 = 1.3;
 /// Seconds a sitting robot may keep a joint more than [`STUCK_ANGLE`] from the sitting angle
@@ -138,6 +143,8 @@ pub fn mirror_joint(j: usize) -> (usize, f64) {
 
 impl RollProgram {
     const DIM: usize = 3 * NJ + 5;
+    /// Index of [`RollProgram::sit_tilt`] among the searched numbers.
+    const SIT_TILT: usize = 3 * NJ + 4;
 
     /// The roll program an earlier search of this project found (the embedded defaults at
     /// commit 298e598, seed 1: 40 generations on back falls, 40 on random falls), with the
@@ -174,7 +181,7 @@ impl RollProgram {
             side: p[3 * NJ + 1],
             stand_s: p[3 * NJ + 2],
             switch_s: p[3 * NJ + 3],
-            sit_tilt: p[3 * NJ + 4],
+            sit_tilt: p[Self::SIT_TILT],
         };
         for j in 0..NJ {
             r.offset[j] = p[3 * j];
@@ -226,8 +233,8 @@ pub enum Phase {
 }
 
 /// The teacher's closed loop around the program, for one robot. It rolls from the start of
-/// the episode (mirrored or not, [`RollProgram::mirror_for`]); once the base is upright (tilt
-/// under [`UPRIGHT_TILT`]) it sits, holding the sitting targets (action 0); when a sitting
+/// the episode (mirrored or not, [`RollProgram::mirror_for`]); once the base is upright enough
+/// (tilt under [`RollProgram::sit_tilt`]) it stands, then sits, holding the sitting targets (action 0); when a sitting
 /// robot has fallen over again (tilt over [`REROLL_TILT`]) it starts a new roll. Not the
 /// sitting angle a whole turn away where a roll left HFE or KFE a turn off: that target (2π)
 /// lies beyond the action clip (±4), and the search found fewer successes with it (stage 2
@@ -464,7 +471,7 @@ pub fn search(
     (mean[3 * NJ + 1], sd[3 * NJ + 1]) = (0.0, 1.0);
     (mean[3 * NJ + 2], sd[3 * NJ + 2]) = (0.3, 0.15);
     (mean[3 * NJ + 3], sd[3 * NJ + 3]) = (1.5, 0.3);
-    (mean[3 * NJ + 4], sd[3 * NJ + 4]) = (UPRIGHT_TILT, 0.0);
+    (mean[RollProgram::SIT_TILT], sd[RollProgram::SIT_TILT]) = (UPRIGHT_TILT, 0.0);
     if settings.prior {
         // Around the prior, the sinusoid narrower; the side, standing and switching times
         // keep their spread.
@@ -482,7 +489,7 @@ pub fn search(
                 *s *= 0.3;
             }
             // The roll stage never sits: the sitting tilt starts here.
-            (mean[3 * NJ + 4], sd[3 * NJ + 4]) = SIT_TILT_START;
+            (mean[RollProgram::SIT_TILT], sd[RollProgram::SIT_TILT]) = SIT_TILT_START;
             (FallOrientation::Random, settings.task_generations)
         };
         let per_program = if stage == 1 {

@@ -140,7 +140,7 @@ fn teach(config: &Config, run_dir: &Path, runner: &mut Runner<AnymalEnv>) -> Res
             start.elapsed().as_secs_f64()
         )
     })?;
-    let path = run_dir.join("teacher.json");
+    let path = run_dir.join(anymal::teacher::PROGRAM_FILE);
     let json = serde_json::to_string_pretty(&program)?;
     anymal_write(&path, json.as_bytes())?;
     let mut actor = runner.model().actor.clone();
