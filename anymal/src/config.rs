@@ -707,6 +707,202 @@ impl Default for StandUpConfig {
     }
 }
 
+/// The behaviour selector (the recovery controller, the seed's Algorithm 1): which frozen
+/// behaviours it chooses among, where its episodes start, the pushes, its costs, the height
+/// estimator learned beside it and when the controller counts as recovered
+/// ([`crate::selector`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct SelectorConfig {
+    /// Directory of the behaviours' policies, a directory with a `manifest.toml` like
+    /// `policies/`; empty: the shipped policies.
+    pub policies: String,
+    /// Manifest name of the self-righting behaviour.
+    pub self_righting: String,
+    /// Manifest name of the standing-up behaviour.
+    pub stand_up: String,
+    /// Manifest name of the walking behaviour.
+    pub walk: String,
+    /// Fraction of the episodes that start from a random fall (the self-righting task's).
+    #[schemars(extend("range" = "[0, 1]"))]
+    pub start_fallen: f64,
+    /// Fraction that start sitting (the standing-up task's starts); the rest start standing
+    /// (the locomotion task's).
+    #[schemars(extend("range" = "[0, 1]"))]
+    pub start_sitting: f64,
+    /// Random pushes while upright.
+    pub push: PushConfig,
+    /// Costs of the selector's reward.
+    pub costs: SelectorCosts,
+    /// The learned height estimator.
+    pub estimator: EstimatorConfig,
+    /// When the controller counts as recovered (standing or walking).
+    pub recovered: RecoveredConfig,
+    /// Where episodes start outside training (evaluation, replays): `fallen`, `sitting` or
+    /// `standing`.
+    pub eval_start: crate::selector::Start,
+}
+
+impl Default for SelectorConfig {
+    fn default() -> Self {
+        Self {
+            policies: String::new(),
+            self_righting: "self-righting".into(),
+            stand_up: "stand-up".into(),
+            walk: "locomotion".into(),
+            start_fallen: 0.5,
+            start_sitting: 0.2,
+            push: PushConfig::default(),
+            costs: SelectorCosts::default(),
+            estimator: EstimatorConfig::default(),
+            recovered: RecoveredConfig::default(),
+            eval_start: crate::selector::Start::Fallen,
+        }
+    }
+}
+
+/// Random pushes: while the base is upright (tilt under 0.5 rad) and over 0.35 m high, a push
+/// comes with probability `dt / interval_s` each control step and adds a horizontal base
+/// velocity of a random direction and a speed uniform in `speed` (an impulse of base mass
+/// times that speed, applied at the base's centre).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct PushConfig {
+    /// Mean time between pushes while upright (s; 0: no pushes).
+    #[schemars(extend("range" = "[0, 3600]", "unit" = "s"))]
+    pub interval_s: f64,
+    /// Range of the velocity a push adds (m/s).
+    #[schemars(extend("range" = "[0, 20]", "unit" = "m/s"))]
+    pub speed: [f64; 2],
+}
+
+impl Default for PushConfig {
+    fn default() -> Self {
+        Self {
+            interval_s: 4.0,
+            speed: [0.5, 2.5],
+        }
+    }
+}
+
+/// The selector's costs (per second, the seed's Table 2 formulas; none says which behaviour
+/// to choose): linear and yaw-rate tracking rewards, the height cost `c_h`, the orientation
+/// cost `c_o` and the torque cost.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct SelectorCosts {
+    /// Linear-velocity tracking reward `4 K(‖v_xy − v̂_xy‖ / lin_vel_scale)` (at most 1 per
+    /// second at this weight).
+    #[schemars(extend("range" = "[0, 1000000]"))]
+    pub lin_vel: f64,
+    /// Its error scale (m/s).
+    #[schemars(extend("range" = "(0, 100]", "unit" = "m/s"))]
+    pub lin_vel_scale: f64,
+    /// Yaw-rate tracking reward.
+    #[schemars(extend("range" = "[0, 1000000]"))]
+    pub ang_vel: f64,
+    /// Its error scale (rad/s).
+    #[schemars(extend("range" = "(0, 100]", "unit" = "rad/s"))]
+    pub ang_vel_scale: f64,
+    /// Height cost `c_h` (1 while the base is under `low_height`).
+    #[schemars(extend("range" = "[0, 1000000]"))]
+    pub height: f64,
+    /// Height under which `c_h` is 1 (m).
+    #[schemars(extend("range" = "[0, 2]", "unit" = "m"))]
+    pub low_height: f64,
+    /// Orientation cost `c_o`.
+    #[schemars(extend("range" = "[0, 1000000]"))]
+    pub orientation: f64,
+    /// Torque cost `‖τ‖²`.
+    #[schemars(extend("range" = "[0, 1000000]"))]
+    pub torque: f64,
+}
+
+impl Default for SelectorCosts {
+    fn default() -> Self {
+        Self {
+            lin_vel: 1.0,
+            lin_vel_scale: 0.25,
+            ang_vel: 0.5,
+            ang_vel_scale: 0.25,
+            height: 1.0,
+            low_height: 0.35,
+            orientation: 1.0,
+            torque: 1e-5,
+        }
+    }
+}
+
+/// The height estimator and its training (Algorithm 1).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct EstimatorConfig {
+    /// Hidden widths (ELU; at most 512).
+    #[schemars(extend("range" = "[1, 512]"))]
+    pub hidden: Vec<usize>,
+    /// Adam's learning rate.
+    #[schemars(extend("range" = "(0, 1]"))]
+    pub lr: f64,
+    /// Warm-up `N_w`: the true height is observed up to this iteration, the estimate after it
+    /// (and always in evaluation and replays).
+    #[schemars(extend("range" = "[0, 1000000]"))]
+    pub warmup_iterations: u64,
+    /// Pairs `K` sampled from the replay memory each iteration.
+    #[schemars(extend("range" = "[1, 10000000]"))]
+    pub samples: usize,
+    /// Pairs per regression step (`samples / minibatch` steps an iteration).
+    #[schemars(extend("range" = "[1, 10000000]"))]
+    pub minibatch: usize,
+    /// Pairs each robot's replay memory holds (the newest; the memory of the run is this
+    /// times `env.num_envs`).
+    #[schemars(extend("range" = "[1, 10000000]"))]
+    pub replay_per_robot: usize,
+}
+
+impl Default for EstimatorConfig {
+    fn default() -> Self {
+        Self {
+            hidden: vec![64, 32],
+            lr: 1e-3,
+            warmup_iterations: 20,
+            samples: 16384,
+            minibatch: 1024,
+            replay_per_robot: 256,
+        }
+    }
+}
+
+/// The recovered state of the controller: the base upright within `max_tilt`, at least
+/// `min_height` above the ground, no base, hip or thigh touching it (the robot stands or
+/// walks), held `hold_s`; evaluations report how many episodes recover within `deadline_s`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct RecoveredConfig {
+    /// Largest tilt of the base (rad).
+    #[schemars(extend("range" = "[0, pi]", "unit" = "rad"))]
+    pub max_tilt: f64,
+    /// Smallest base height above the terrain (m).
+    #[schemars(extend("range" = "[0, 2]", "unit" = "m"))]
+    pub min_height: f64,
+    /// How long the state must hold (s).
+    #[schemars(extend("range" = "[0, 60]", "unit" = "s"))]
+    pub hold_s: f64,
+    /// Deadline of the recovery (s from the start of the episode).
+    #[schemars(extend("range" = "(0, 3600]", "unit" = "s"))]
+    pub deadline_s: f64,
+}
+
+impl Default for RecoveredConfig {
+    fn default() -> Self {
+        Self {
+            max_tilt: 0.25,
+            min_height: 0.42,
+            hold_s: 0.2,
+            deadline_s: 5.0,
+        }
+    }
+}
+
 /// Everything that defines an `anymal` run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
@@ -739,6 +935,8 @@ pub struct Config {
     pub self_righting: SelfRightingConfig,
     /// The standing-up task (used when `task = "stand-up"`).
     pub stand_up: StandUpConfig,
+    /// The behaviour selector (used when `task = "behavior-selector"`).
+    pub selector: SelectorConfig,
 }
 
 impl Default for Config {
@@ -776,6 +974,7 @@ impl Default for Config {
             eval: EvalConfig::default(),
             self_righting: SelfRightingConfig::default(),
             stand_up: StandUpConfig::default(),
+            selector: SelectorConfig::default(),
         }
     }
 }
@@ -790,7 +989,34 @@ impl Config {
             ..Config::default()
         };
         match task {
-            TaskKind::Locomotion | TaskKind::BehaviorSelector => {}
+            TaskKind::Locomotion => {}
+            TaskKind::BehaviorSelector => {
+                // Episodes long enough to right, stand and walk on (recovery is judged at 5 s),
+                // with the whole-robot contacts of the falls (self-collision on, the
+                // self-righting task's solver tolerance).
+                c.env.episode_s = 8.0;
+                c.env.self_collision = true;
+                c.env.stagger_episodes = true;
+                c.env.solver_tolerance = 1e-6;
+                c.env.num_envs = 256;
+                c.self_righting.curriculum.tilt_iterations = 0;
+                c.train.steps_per_env = 32;
+                // About 10 M steps: 11,500 control steps/s on 2 threads (the frozen
+                // behaviour's inference included), about 20 minutes with the evaluations.
+                c.train.max_iterations = 1200;
+                c.train.checkpoint_every = 100;
+                c.selector.estimator.warmup_iterations = 300;
+                c.train.policy.distribution =
+                    rl::actor_critic::DistributionConfig::Categorical { categories: 3 };
+                c.train.policy.actor_hidden = vec![64, 64];
+                c.train.policy.critic_hidden = vec![128, 64];
+                c.train.policy.actor_output_gain = 0.01;
+                c.train.ppo.gamma = 0.995;
+                c.train.ppo.entropy_coef = 0.01;
+                c.eval.episode_s = 6.0;
+                c.eval.every = 50;
+                c.eval.episodes = 64;
+            }
             TaskKind::SelfRighting | TaskKind::StandUp => {
                 let self_righting = task == TaskKind::SelfRighting;
                 c.env.episode_s = if self_righting { 4.0 } else { 3.0 };

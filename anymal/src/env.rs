@@ -59,7 +59,7 @@ pub fn robot_seed(seed: u64, index: usize) -> u64 {
 }
 
 /// The `format` of a saved environment state.
-const STATE_FORMAT: &str = "anymal-env-1";
+const STATE_FORMAT: &str = "anymal-env-2";
 
 /// A saved environment (postcard, which keeps every value's bits).
 #[derive(serde::Serialize, serde::Deserialize)]
@@ -73,6 +73,8 @@ struct EnvState {
     steps_since_log: u64,
     non_finite: Vec<u64>,
     robots: Vec<SavedRobot>,
+    /// What the task learned beside the policy ([`Task::save_state`]).
+    task_state: Option<Vec<u8>>,
 }
 
 /// A saved [`RobotState`].
@@ -93,6 +95,7 @@ struct SavedRobot {
     height_estimate: Option<f64>,
     truncate_at: Option<u64>,
     falls: crate::recovery::FallPool,
+    selector: Option<Box<crate::selector::SelectorMemory>>,
 }
 
 impl SavedRobot {
@@ -113,6 +116,7 @@ impl SavedRobot {
             height_estimate: r.height_estimate,
             truncate_at: r.truncate_at,
             falls: r.falls,
+            selector: r.selector.clone(),
         }
     }
 
@@ -134,6 +138,7 @@ impl SavedRobot {
         r.height_estimate = self.height_estimate;
         r.truncate_at = self.truncate_at;
         r.falls = self.falls;
+        r.selector = self.selector.clone();
         Ok(())
     }
 }
@@ -316,6 +321,12 @@ impl AnymalEnv {
         self.steps_since_log = 0;
     }
 
+    /// Pushes robot `i`: adds the world-frame velocity `dv` (m/s) to its base
+    /// ([`crate::selector::push_robot`]).
+    pub fn push_robot(&mut self, i: usize, dv: [f64; 3]) {
+        crate::selector::push_robot(&self.ctx, &mut self.robots[i], dv);
+    }
+
     /// Writes robot `i`'s observation (without noise unless the environment is noisy).
     pub fn observe(&mut self, i: usize, out: &mut [f32]) {
         self.task
@@ -323,28 +334,16 @@ impl AnymalEnv {
     }
 }
 
-/// The joint targets of robot `r` for the policy's `action`: each component clipped to
-/// `env.action_clip` (a non-finite one replaced by 0), then turned into targets by the task
-/// ([`Task::act`]).
+/// The joint targets of robot `r` for the policy's `action` ([`Task::targets`]: by default
+/// each component clipped to `env.action_clip`, a non-finite one replaced by 0, then turned
+/// into targets by [`Task::act`]).
 pub fn action_targets(
     ctx: &TaskCtx,
     task: &dyn Task,
     r: &mut RobotState,
     action: &[f32],
 ) -> [f64; NJ] {
-    let clip = ctx.config.env.action_clip;
-    let mut a = [0.0; NJ];
-    for j in 0..NJ {
-        let x = action[j] as f64;
-        a[j] = if x.is_finite() {
-            x.clamp(-clip, clip)
-        } else {
-            0.0
-        };
-    }
-    let mut targets = [0.0; NJ];
-    task.act(ctx, r, &a, &mut targets);
-    targets
+    task.targets(ctx, r, action)
 }
 
 /// One robot's control step; returns (reward, terminated, truncated).
@@ -409,7 +408,7 @@ impl VecEnv for AnymalEnv {
     }
 
     fn action_dim(&self) -> usize {
-        NJ
+        self.task.action_dim()
     }
 
     fn reset(&mut self, seed: u64, obs: &mut [f32]) {
@@ -417,7 +416,7 @@ impl VecEnv for AnymalEnv {
     }
 
     fn step(&mut self, actions: &[f32], out: StepBuffers<'_>) {
-        let (od, ad) = (self.task.obs_dim(), NJ);
+        let (od, ad) = (self.task.obs_dim(), self.task.action_dim());
         let (ctx, task, noisy, ep) = (&self.ctx, &*self.task, self.noisy, self.episode_steps);
         self.robots
             .par_iter_mut()
@@ -450,6 +449,8 @@ impl VecEnv for AnymalEnv {
                 r.truncate_at = Some(r.rng.random_range(1..=n));
             }
         }
+        self.task
+            .on_iteration(&self.ctx, &mut self.robots, iteration);
     }
 
     fn save_state(&self) -> Option<Vec<u8>> {
@@ -463,6 +464,7 @@ impl VecEnv for AnymalEnv {
             steps_since_log: self.steps_since_log,
             non_finite: self.non_finite.clone(),
             robots: self.robots.iter().map(SavedRobot::of).collect(),
+            task_state: self.task.save_state(),
         };
         Some(postcard::to_allocvec(&state).expect("the environment state serializes"))
     }
@@ -493,6 +495,11 @@ impl VecEnv for AnymalEnv {
                 self.robots.len()
             )));
         }
+        if let Some(bytes) = &state.task_state {
+            self.task
+                .load_state(bytes)
+                .map_err(|m| bad(format!("the task's state: {m}")))?;
+        }
         for (i, (saved, r)) in state.robots.iter().zip(&mut self.robots).enumerate() {
             saved
                 .restore(&self.ctx.shared, r)
@@ -518,6 +525,7 @@ impl VecEnv for AnymalEnv {
         }
         out.add("curriculum", self.ctx.curriculum);
         out.add("sim/non_finite_resets", self.non_finite_resets() as f64);
+        self.task.log_scalars(&mut self.robots, out);
         let (mut falls, mut eps) = (0u64, 0u64);
         for r in &mut self.robots {
             if let Some(m) = r.last_episode.take() {

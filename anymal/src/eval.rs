@@ -63,6 +63,84 @@ pub struct EvalReport {
     pub failure_modes: Vec<(String, usize)>,
     /// Every episode (tasks that define success): success, its time, and the final state.
     pub episode_results: Vec<EpisodeResult>,
+    /// The behaviour selector's own figures.
+    #[serde(default)]
+    pub selector: Option<SelectorReport>,
+}
+
+/// What an evaluation of the behaviour selector adds: how often each behaviour was chosen,
+/// the height estimator's errors, and the tracking once recovered.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct SelectorReport {
+    /// Fraction of the control steps each behaviour was chosen: `(behaviour, fraction)`.
+    pub choices: Vec<(String, f64)>,
+    /// The estimator's mean absolute error (m) by state: `(state, error, steps)` for upright,
+    /// sitting and fallen (docs/anymal.md).
+    pub height_error: Vec<(String, f64, u64)>,
+    /// Control steps after recovery, over all episodes.
+    pub after_steps: u64,
+    /// Mean absolute forward, lateral and yaw-rate errors after recovery (m/s, m/s, rad/s).
+    pub after_error: [f64; 3],
+}
+
+impl SelectorReport {
+    /// Aggregates the selector's figures of finished episodes.
+    pub fn from_episodes(episodes: &[EpisodeMetrics]) -> Self {
+        use crate::selector::Behavior;
+        let mut choices = [0u64; crate::selector::NB];
+        let (mut err, mut n) = ([0.0; 3], [0u64; 3]);
+        let (mut after, mut after_steps) = ([0.0; 3], 0u64);
+        for m in episodes {
+            let e = &m.selector;
+            for b in 0..crate::selector::NB {
+                choices[b] += u64::from(e.choices[b]);
+            }
+            for c in 0..3 {
+                err[c] += e.height_error[c];
+                n[c] += u64::from(e.height_steps[c]);
+                after[c] += e.after_error[c];
+            }
+            after_steps += u64::from(e.after_steps);
+        }
+        let total = choices.iter().sum::<u64>().max(1) as f64;
+        let mean = |s: f64, k: u64| if k > 0 { s / k as f64 } else { f64::NAN };
+        Self {
+            choices: Behavior::ALL
+                .iter()
+                .map(|b| (b.name().to_string(), choices[*b as usize] as f64 / total))
+                .collect(),
+            height_error: ["upright", "sitting", "fallen"]
+                .iter()
+                .enumerate()
+                .map(|(c, name)| (name.to_string(), mean(err[c], n[c]), n[c]))
+                .collect(),
+            after_steps,
+            after_error: [
+                mean(after[0], after_steps),
+                mean(after[1], after_steps),
+                mean(after[2], after_steps),
+            ],
+        }
+    }
+}
+
+/// Classifies a selector episode that did not recover within the deadline from its final state.
+pub fn selector_failure_mode(
+    m: &EpisodeMetrics,
+    s: &crate::config::RecoveredConfig,
+) -> &'static str {
+    let e = &m.last;
+    if m.success == Some(true) {
+        "recovered after the deadline"
+    } else if e.tilt > 1.2 {
+        "still on its back or side (tilt > 1.2 rad)"
+    } else if e.tilt > s.max_tilt {
+        "base tilted beyond the recovered state"
+    } else if e.height < s.min_height {
+        "base low (sitting or lying upright)"
+    } else {
+        "recovered state reached but not held (or a body on the ground)"
+    }
 }
 
 /// One evaluated episode of a task with a success state.
@@ -168,22 +246,47 @@ impl EvalReport {
             success_within_deadline: None,
             failure_modes: Vec::new(),
             episode_results: Vec::new(),
+            selector: None,
         }
     }
 
     /// Adds the success figures of a recovery task: the rate within `s.deadline_s`, the
     /// failure modes and the per-episode results.
-    pub fn with_success(mut self, episodes: &[EpisodeMetrics], s: &SuccessConfig, dt: f64) -> Self {
+    pub fn with_success(self, episodes: &[EpisodeMetrics], s: &SuccessConfig, dt: f64) -> Self {
+        self.with_deadline(episodes, s.deadline_s, dt, &|m| failure_mode(m, s))
+    }
+
+    /// Adds the behaviour selector's figures: recovery within `s.deadline_s`, its failure
+    /// modes, the per-episode results and the [`SelectorReport`].
+    pub fn with_selector(
+        self,
+        episodes: &[EpisodeMetrics],
+        s: &crate::config::RecoveredConfig,
+        dt: f64,
+    ) -> Self {
+        let mut r =
+            self.with_deadline(episodes, s.deadline_s, dt, &|m| selector_failure_mode(m, s));
+        r.selector = Some(SelectorReport::from_episodes(episodes));
+        r
+    }
+
+    fn with_deadline(
+        mut self,
+        episodes: &[EpisodeMetrics],
+        deadline_s: f64,
+        dt: f64,
+        mode_of: &dyn Fn(&EpisodeMetrics) -> &'static str,
+    ) -> Self {
         let n = episodes.len().max(1) as f64;
         let in_time = |m: &EpisodeMetrics| {
-            m.success == Some(true) && m.success_time.is_some_and(|t| t <= s.deadline_s + 1e-9)
+            m.success == Some(true) && m.success_time.is_some_and(|t| t <= deadline_s + 1e-9)
         };
-        self.deadline_s = Some(s.deadline_s);
+        self.deadline_s = Some(deadline_s);
         self.success_within_deadline =
             Some(episodes.iter().filter(|m| in_time(m)).count() as f64 / n);
         let mut modes: Vec<(String, usize)> = Vec::new();
         for m in episodes.iter().filter(|m| !in_time(m)) {
-            let mode = failure_mode(m, s);
+            let mode = mode_of(m);
             match modes.iter_mut().find(|(k, _)| k == mode) {
                 Some((_, c)) => *c += 1,
                 None => modes.push((mode.to_string(), 1)),
@@ -281,6 +384,28 @@ impl EvalReport {
         for (mode, count) in &self.failure_modes {
             rows.push((format!("failure: {mode}"), count.to_string()));
         }
+        if let Some(sel) = &self.selector {
+            for (b, f) in &sel.choices {
+                rows.push((
+                    format!("chosen: {b}"),
+                    format!("{:.1} % of steps", 100.0 * f),
+                ));
+            }
+            for (state, e, n) in &sel.height_error {
+                rows.push((
+                    format!("height estimate error, {state}"),
+                    format!("{:.1} cm ({n} steps)", 100.0 * e),
+                ));
+            }
+            let a = sel.after_error;
+            rows.push((
+                "after recovery: vx, vy, yaw error".into(),
+                format!(
+                    "{:.3} m/s, {:.3} m/s, {:.3} rad/s ({} steps)",
+                    a[0], a[1], a[2], sel.after_steps
+                ),
+            ));
+        }
         let w = rows.iter().map(|r| r.0.len()).max().unwrap_or(0);
         rows.iter()
             .map(|(k, v)| format!("{k:<w$}  {v}\n"))
@@ -305,7 +430,7 @@ pub fn round_seed(seed: u64, round: u64) -> u64 {
 
 /// Something that maps a batch of raw observations to actions (a deterministic policy).
 pub trait Actor {
-    /// Writes `actions` (batch × 12) for `obs` (batch × obs_dim).
+    /// Writes `actions` (batch × action width) for `obs` (batch × obs_dim).
     fn act(&mut self, obs: &[f32], actions: &mut [f32]);
 }
 
@@ -359,7 +484,7 @@ impl Evaluator {
         let od = self.env.obs_dim();
         let mut obs = vec![0.0; n * od];
         let mut final_obs = vec![0.0; n * od];
-        let mut actions = vec![0.0; n * 12];
+        let mut actions = vec![0.0; n * self.env.action_dim()];
         let mut rewards = vec![0.0; n];
         let mut term = vec![false; n];
         let mut trunc = vec![false; n];
@@ -424,6 +549,9 @@ impl Evaluator {
             mass,
             command,
         );
+        if kind == TaskKind::BehaviorSelector {
+            return report.with_selector(&done, &self.config.selector.recovered, dt);
+        }
         match success_config(&self.config, kind) {
             Some(s) => report.with_success(&done, s, dt),
             None => report,

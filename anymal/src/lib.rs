@@ -1,4 +1,5 @@
-//! The ANYmal C robot and its MDPs (locomotion, self-righting, standing up), the trained
+//! The ANYmal C robot and its MDPs (locomotion, self-righting, standing up, the behaviour
+//! selector with its learned height estimator), the trained
 //! policies that ship with it, built on the workspace's `dynamics`, `contact`, `actuator` and `rl` crates.
 
 // Joint-indexed numeric loops read better with the index.
@@ -7,6 +8,7 @@
 pub mod config;
 pub mod costs;
 pub mod env;
+pub mod estimator;
 pub mod eval;
 pub mod export;
 pub mod locomotion;
@@ -17,6 +19,7 @@ pub mod resources;
 pub mod robot;
 pub mod scenarios;
 pub mod schema;
+pub mod selector;
 pub mod shipped;
 pub mod sim;
 pub mod task;

@@ -56,6 +56,19 @@ pub struct RecordOptions {
     pub seed: u64,
     /// Frames per second of the recording.
     pub fps: f64,
+    /// A push: at `time` (s) the base's velocity changes by `velocity` (m/s, in the heading
+    /// frame: x forward, y left, z up; an impulse of the base's mass times it,
+    /// [`crate::selector::push_robot`]).
+    pub push: Option<Push>,
+}
+
+/// A push of a recording (see [`RecordOptions::push`]).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Push {
+    /// When (s).
+    pub time: f64,
+    /// The base velocity it adds (m/s, heading frame: the base's yaw only).
+    pub velocity: [f64; 3],
 }
 
 /// Runs one robot with `actor` as `options` say and returns the recording. `label` gives the
@@ -72,6 +85,7 @@ pub fn record(
         command,
         seed,
         fps,
+        push,
     } = options;
     let mut c = config.clone();
     c.env.num_envs = 1;
@@ -81,7 +95,7 @@ pub fn record(
     let od = env.obs_dim();
     let mut obs = vec![0.0; od];
     let mut final_obs = vec![0.0; od];
-    let mut actions = vec![0.0; 12];
+    let mut actions = vec![0.0; env.action_dim()];
     let (mut rew, mut te, mut tr) = (vec![0.0], vec![false], vec![false]);
     env.reset(seed, &mut obs);
     if let Some(cmd) = command {
@@ -205,6 +219,13 @@ pub fn record(
         }
         if k == steps {
             break;
+        }
+        if let Some(p) = push.filter(|p| k == (p.time / dt).round() as u64) {
+            let yaw = env.robots()[0].sim.kin.yaw;
+            let (c, s) = (yaw.cos(), yaw.sin());
+            let v = p.velocity;
+            env.push_robot(0, [c * v[0] - s * v[1], s * v[0] + c * v[1], v[2]]);
+            env.observe(0, &mut obs);
         }
         actor.act(&obs, &mut actions);
         env.step(

@@ -197,6 +197,8 @@ pub struct EpisodeMetrics {
     pub success_time: Option<f64>,
     /// State at the last step (recovery tasks: what a failure looked like).
     pub last: EndState,
+    /// The behaviour selector's own figures (zero for the other tasks).
+    pub selector: crate::selector::SelectorEpisode,
 }
 
 /// The state of a robot at the end of an episode, for telling failure modes apart.
@@ -379,6 +381,9 @@ pub struct RobotState {
     /// The last falls this robot settled (self-righting training reuses them, see
     /// [`crate::recovery::FallPool`]).
     pub falls: crate::recovery::FallPool,
+    /// The behaviour selector's memory of this robot (its last choice, the replay memory of
+    /// its height estimator, its episode's counts); `None` for the other tasks.
+    pub selector: Option<Box<crate::selector::SelectorMemory>>,
 }
 
 impl RobotState {
@@ -400,6 +405,7 @@ impl RobotState {
             height_estimate: None,
             truncate_at: None,
             falls: crate::recovery::FallPool::default(),
+            selector: None,
         }
     }
 
@@ -475,6 +481,44 @@ pub trait Task: Send + Sync + std::fmt::Debug {
             targets[j] = reference[j] + s * a[j];
         }
         r.proprio.targets = *targets;
+    }
+    /// Width of the policy's action: 12 joint-target offsets, unless the task turns its
+    /// action into targets otherwise ([`Task::targets`]).
+    fn action_dim(&self) -> usize {
+        NJ
+    }
+    /// Before the physics of a control step: the joint targets for the policy's raw `action`
+    /// ([`Task::action_dim`] values). The default clips each component to `env.action_clip`
+    /// (a non-finite one becomes 0) and calls [`Task::act`]; the behaviour selector runs the
+    /// chosen frozen behaviour instead.
+    fn targets(&self, ctx: &TaskCtx, r: &mut RobotState, action: &[f32]) -> [f64; NJ] {
+        let clip = ctx.config.env.action_clip;
+        let mut a = [0.0; NJ];
+        for j in 0..NJ {
+            let x = action[j] as f64;
+            a[j] = if x.is_finite() {
+                x.clamp(-clip, clip)
+            } else {
+                0.0
+            };
+        }
+        let mut targets = [0.0; NJ];
+        self.act(ctx, r, &a, &mut targets);
+        targets
+    }
+    /// At the start of training iteration `iteration` (after the curriculum update), with all
+    /// robots: a task that learns something beside the policy (the selector's height
+    /// estimator) does it here. The default does nothing.
+    fn on_iteration(&self, _ctx: &TaskCtx, _robots: &mut [RobotState], _iteration: u64) {}
+    /// Adds the task's own per-iteration scalars to the logs. The default adds none.
+    fn log_scalars(&self, _robots: &mut [RobotState], _out: &mut rl::env::Scalars) {}
+    /// What the task has learned beside the policy, for checkpoints (`None`: nothing).
+    fn save_state(&self) -> Option<Vec<u8>> {
+        None
+    }
+    /// Restores [`Task::save_state`]'s bytes.
+    fn load_state(&self, _bytes: &[u8]) -> Result<(), String> {
+        Ok(())
     }
     /// Whether the state is terminal (a failure).
     fn terminated(&self, ctx: &TaskCtx, r: &RobotState) -> bool;

@@ -9,17 +9,18 @@ use std::sync::Arc;
 /// A task that cannot be built.
 #[derive(Debug, thiserror::Error)]
 pub enum TaskError {
-    /// The task is not part of this build.
-    #[error("task `{0}` is not available in this build (available: locomotion, self-righting, stand-up)")]
-    Unavailable(&'static str),
+    /// The behaviour selector cannot load its behaviours or estimator.
+    #[error(transparent)]
+    Selector(#[from] crate::selector::SelectorError),
 }
 
 /// The task of `kind` for `config`.
-pub fn make(kind: TaskKind, _config: &Config) -> Result<Arc<dyn Task>, TaskError> {
-    match kind {
-        TaskKind::Locomotion => Ok(Arc::new(Locomotion)),
-        TaskKind::SelfRighting => Ok(Arc::new(SELF_RIGHTING)),
-        TaskKind::StandUp => Ok(Arc::new(STAND_UP)),
-        other => Err(TaskError::Unavailable(other.name())),
-    }
+/// The behaviour selector loads its frozen behaviours here (from `selector.policies`).
+pub fn make(kind: TaskKind, config: &Config) -> Result<Arc<dyn Task>, TaskError> {
+    Ok(match kind {
+        TaskKind::Locomotion => Arc::new(Locomotion),
+        TaskKind::SelfRighting => Arc::new(SELF_RIGHTING),
+        TaskKind::StandUp => Arc::new(STAND_UP),
+        TaskKind::BehaviorSelector => Arc::new(crate::selector::Selector::new(config)?),
+    })
 }

@@ -14,7 +14,8 @@
 //!   with the feature `mpi`);
 //! - [`storage`]: rollouts and GAE; [`actor_critic`]: the actor and critic networks with the
 //!   action distribution; [`ppo`]: the PPO update; [`supervised`]: regression of an MLP
-//!   (behaviour cloning);
+//!   (behaviour cloning) and [`replay`], the replay memory a regression beside the RL loop
+//!   samples from;
 //! - [`policy`]: inference and the export format; [`onnx`]: the policy as an ONNX graph;
 //!   [`checkpoint`]: the complete training state (one table of entries for writing and
 //!   reading); [`runner`]: the training loop, logs,
@@ -40,6 +41,7 @@ pub mod onnx;
 pub mod policy;
 pub mod ppo;
 pub mod progress;
+pub mod replay;
 pub mod runner;
 pub mod scalar;
 pub mod storage;

@@ -422,6 +422,40 @@ impl<T: Scalar> Mlp<T> {
         Ok(&ws.ys[self.num_layers() - 1][..n_out * b])
     }
 
+    /// Forward pass of one sample into caller-owned scratch (no allocation, no workspace):
+    /// `a` and `b` must each hold at least the widest layer. Returns the output, which lives
+    /// in `a` or `b`. The same arithmetic as [`Self::forward`] up to the summation order, for
+    /// the many small networks evaluated one robot at a time inside a parallel step (the
+    /// frozen behaviours of the recovery controller), where a shared workspace cannot be used.
+    pub fn forward_one<'s>(&self, input: &[T], a: &'s mut [T], b: &'s mut [T]) -> Result<&'s [T]> {
+        let widest = self.sizes.iter().copied().max().unwrap_or(0);
+        if input.len() != self.input_dim() || a.len() < widest || b.len() < widest {
+            return Err(RlError::Size {
+                what: "forward_one (input of the input width, scratch of the widest layer)",
+                expected: self.input_dim(),
+                found: input.len(),
+            });
+        }
+        a[..input.len()].copy_from_slice(input);
+        let (mut x, mut y) = (a, b);
+        for l in 0..self.num_layers() {
+            let (n_i, n_o) = (self.sizes[l], self.sizes[l + 1]);
+            let (w, bo) = self.offsets[l];
+            // Weights are column-major `n_i x n_o`: output `o`'s weights are contiguous.
+            for o in 0..n_o {
+                let row = &self.params[w + o * n_i..w + (o + 1) * n_i];
+                let mut acc = T::of(0.0);
+                for (wi, xi) in row.iter().zip(&x[..n_i]) {
+                    acc += *wi * *xi;
+                }
+                y[o] = acc;
+            }
+            T::bias_act_forward(self.acts[l], &mut y[..n_o], &self.params[bo..bo + n_o]);
+            std::mem::swap(&mut x, &mut y);
+        }
+        Ok(&x[..self.output_dim()])
+    }
+
     /// Backward pass for the batch of the last [`Self::forward`] on `ws`.
     ///
     /// `grad_output` is dL/d(output), sample-major (`output_dim * batch`); include any

@@ -137,6 +137,79 @@ pub fn fit_mse(
     })
 }
 
+/// An MLP under regression that keeps its optimizer between calls: each
+/// [`Regressor::step`] is one Adam step on the mean squared error of a batch. For a regression
+/// that goes on beside another loop (the seed's height estimator: a batch from the replay
+/// memory every iteration), where [`fit_mse`]'s fresh optimizer and epochs do not fit.
+/// Its buffers grow to the largest batch seen and are reused (no allocation per step after
+/// that).
+#[derive(Clone, Debug)]
+pub struct Regressor {
+    /// The network being fitted.
+    pub mlp: Mlp<f32>,
+    /// Its optimizer (Adam's moments carry over from step to step).
+    pub adam: Adam<f32>,
+    ws: crate::mlp::MlpWorkspace<f32>,
+    grad_out: Vec<f32>,
+    grads: Vec<f32>,
+}
+
+impl Regressor {
+    /// A regressor of `mlp` with Adam at learning rate `lr`.
+    pub fn new(mlp: Mlp<f32>, lr: f64) -> Self {
+        let adam = Adam::new(
+            mlp.num_params(),
+            AdamConfig {
+                lr,
+                ..AdamConfig::default()
+            },
+        );
+        let ws = mlp.workspace(1);
+        let grads = vec![0.0; mlp.num_params()];
+        Regressor {
+            mlp,
+            adam,
+            ws,
+            grad_out: Vec::new(),
+            grads,
+        }
+    }
+
+    /// One Adam step on the mean squared error of the sample-major batch; returns that error
+    /// before the step. Refuses mismatched sizes and a non-finite loss (the parameters are
+    /// then left as they were).
+    pub fn step(&mut self, inputs: &[f32], targets: &[f32]) -> Result<f64> {
+        let n = check(&self.mlp, inputs, targets)?;
+        let dout = self.mlp.output_dim();
+        let y = self.mlp.forward(&mut self.ws, inputs)?;
+        if self.grad_out.len() < n * dout {
+            self.grad_out.resize(n * dout, 0.0);
+        }
+        let scale = 2.0 / (n * dout) as f32;
+        let mut loss = 0.0;
+        for ((g, y), t) in self.grad_out.iter_mut().zip(y).zip(targets) {
+            let e = y - t;
+            loss += f64::from(e) * f64::from(e);
+            *g = scale * e;
+        }
+        let loss = loss / (n * dout) as f64;
+        if !loss.is_finite() {
+            return Err(RlError::config(
+                "regression",
+                format!("the loss of a batch of {n} samples is not finite"),
+            ));
+        }
+        self.mlp.backward(
+            &mut self.ws,
+            &self.grad_out[..n * dout],
+            &mut self.grads,
+            None,
+        )?;
+        self.adam.step(self.mlp.params_mut(), &self.grads);
+        Ok(loss)
+    }
+}
+
 /// Number of samples, after checking the data's sizes against the network.
 fn check(mlp: &Mlp<f32>, inputs: &[f32], targets: &[f32]) -> Result<usize> {
     let (di, dout) = (mlp.input_dim(), mlp.output_dim());
@@ -205,6 +278,37 @@ mod tests {
     }
 
     /// Mismatched sizes and empty data are refused, naming what is wrong.
+    /// A regressor fed random batches from a replay memory (the height estimator's loop)
+    /// learns the same function: the error on all the data falls by more than tenfold, and
+    /// each step's reported loss is the batch's error before the step.
+    #[test]
+    fn a_regressor_learns_from_replayed_batches() {
+        let mut rng = ChaCha8Rng::seed_from_u64(5);
+        let cfg = MlpConfig::new(2, &[32, 32], 2, Activation::Elu);
+        let mlp = Mlp::new(&cfg, Init::default(), &mut rng).unwrap();
+        let (x, t) = data(2000);
+        let mut memory = crate::replay::ReplayMemory::new(4096, 2, 2).unwrap();
+        memory.push_batch(&x, &t);
+        let mut reg = Regressor::new(mlp, 3e-3);
+        let before = mse(&reg.mlp, &x, &t).unwrap();
+        let (mut xb, mut tb) = (vec![0.0; 2 * 256], vec![0.0; 2 * 256]);
+        memory.sample(&mut rng, &mut xb, &mut tb).unwrap();
+        let expected = mse(&reg.mlp, &xb, &tb).unwrap();
+        let reported = reg.step(&xb, &tb).unwrap();
+        assert!(
+            (reported - expected).abs() <= 1e-6 * expected,
+            "{reported} vs {expected}"
+        );
+        for _ in 0..1500 {
+            memory.sample(&mut rng, &mut xb, &mut tb).unwrap();
+            reg.step(&xb, &tb).unwrap();
+        }
+        let after = mse(&reg.mlp, &x, &t).unwrap();
+        assert!(after < before / 10.0, "{before} -> {after}");
+        assert_eq!(reg.adam.steps(), 1501);
+        assert!(reg.step(&xb[..3], &tb[..2]).is_err());
+    }
+
     #[test]
     fn refuses_bad_data() {
         let mut rng = ChaCha8Rng::seed_from_u64(3);

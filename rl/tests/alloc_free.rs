@@ -39,9 +39,11 @@ fn mlp_hot_path_allocates_nothing() {
         }
     };
     run(&mut net, &mut ws); // warm-up
+    let (mut sa, mut sb) = ([0.0f32; 256], [0.0f32; 256]);
     let before = total_allocations();
     for _ in 0..3 {
         run(&mut net, &mut ws);
+        net.forward_one(&x[..48], &mut sa, &mut sb).unwrap();
     }
     let after = total_allocations();
     assert_eq!(after - before, 0, "allocations in the hot path");

@@ -486,3 +486,42 @@ fn threads_agree_and_workspace_grows() {
     let g2d: Vec<f64> = g2.iter().map(|&v| v as f64).collect();
     rel_close(&g2d, &g1d, 1e-4, "grads");
 }
+
+/// The one-sample forward pass into caller scratch gives the batched forward's outputs, for
+/// every activation pair and several input scales; scratch narrower than the widest layer is
+/// refused.
+#[test]
+fn forward_one_matches_the_batched_forward() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    for (act, out_act) in [
+        (Activation::Elu, Activation::Identity),
+        (Activation::Tanh, Activation::Tanh),
+        (Activation::LeakyRelu, Activation::Identity),
+    ] {
+        let cfg = config(act, out_act);
+        let net: Mlp<f32> = Mlp::new(&cfg, Init::default(), &mut rng).unwrap();
+        let batch = 6;
+        let x: Vec<f32> = random_vec(&mut rng, 5 * batch, 3.0)
+            .into_iter()
+            .map(|v| v as f32)
+            .collect();
+        let mut ws = net.workspace(batch);
+        let y = net.forward(&mut ws, &x).unwrap().to_vec();
+        let (mut a, mut b) = ([0.0f32; 7], [0.0f32; 7]);
+        for s in 0..batch {
+            let one = net
+                .forward_one(&x[5 * s..5 * s + 5], &mut a, &mut b)
+                .unwrap();
+            for k in 0..3 {
+                let (p, q) = (one[k], y[3 * s + k]);
+                assert!(
+                    (p - q).abs() <= 1e-5 * (1.0 + q.abs()),
+                    "{act:?}: {p} vs {q}"
+                );
+            }
+        }
+        let mut narrow = [0.0f32; 6];
+        assert!(net.forward_one(&x[..5], &mut narrow, &mut b).is_err());
+        assert!(net.forward_one(&x[..4], &mut a, &mut b).is_err());
+    }
+}

@@ -8,8 +8,8 @@ use anymal::config::{Config, TaskKind};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 
-/// ANYmal C locomotion, self-righting and standing up with deep reinforcement learning, on the
-/// CPU.
+/// ANYmal C locomotion, self-righting, standing up and the behaviour selector over them, with
+/// deep reinforcement learning, on the CPU.
 #[derive(Debug, Parser)]
 #[command(name = "anymal", version, about, long_about = None)]
 pub struct Cli {
@@ -30,7 +30,8 @@ stopped (also after a crash or SIGKILL, from the last checkpoint). Exit code 2: 
     /// record a self-contained HTML replay.
     Play(PlayArgs),
     /// Evaluate a trained policy: tracking errors, falls, torque, power, cost of transport;
-    /// success rate, times and failure modes for self-righting and stand-up.
+    /// success rate, times and failure modes for self-righting and stand-up; recovery,
+    /// choices and height-estimate errors for the behaviour selector.
     Eval(EvalArgs),
     /// Measure simulation and environment steps per second.
     Bench(bench::BenchArgs),
@@ -48,7 +49,7 @@ stopped (also after a crash or SIGKILL, from the last checkpoint). Exit code 2: 
 /// Options of `config`.
 #[derive(Debug, clap::Args)]
 pub struct ConfigArgs {
-    /// Task whose embedded defaults to print: locomotion, self-righting or stand-up.
+    /// Task whose embedded defaults to print: locomotion, self-righting, stand-up or behavior-selector.
     #[arg(long)]
     pub task: Option<String>,
     /// Print the configuration reference of docs/config.md instead (every task's defaults,
@@ -60,7 +61,7 @@ pub struct ConfigArgs {
 /// Options of `train`.
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
-    /// Task to train, with its embedded defaults: locomotion, self-righting or stand-up.
+    /// Task to train, with its embedded defaults: locomotion, self-righting, stand-up or behavior-selector.
     #[arg(long)]
     pub task: Option<String>,
     /// TOML file overriding any configuration field (unknown fields are rejected).
@@ -117,12 +118,19 @@ pub struct PlayArgs {
     /// --task, from the repository's policies/).
     pub source: Option<PathBuf>,
     /// Task of the shipped policy to play when no source is given (locomotion,
-    /// self-righting, stand-up); with a source, checked against the source's task.
+    /// self-righting, stand-up, behavior-selector); with a source, checked against the
+    /// source's task.
     #[arg(long, value_name = "TASK")]
     pub task: Option<String>,
-    /// Self-righting only: how the robot falls (random, back or side).
+    /// Self-righting and the behaviour selector: how the robot falls (random, back or side).
     #[arg(long, value_name = "random|back|side")]
     pub fall: Option<String>,
+    /// Push the robot at TIME seconds: its base velocity changes by (VX, VY) m/s in its
+    /// heading frame (x forward, y left), an impulse of the base's mass (about 19 kg) times
+    /// that. The behaviour selector then starts standing instead of fallen, e.g.
+    /// `--push 1.5,0,3` pushes a walking robot over to its left.
+    #[arg(long, value_name = "TIME,VX,VY", allow_hyphen_values = true)]
+    pub push: Option<String>,
     /// Fixed velocity command `vx,vy,yaw` (default: sampled as in training).
     #[arg(long, value_name = "VX,VY,YAW", allow_hyphen_values = true)]
     pub command: Option<String>,
@@ -144,7 +152,8 @@ pub struct EvalArgs {
     /// --task, from the repository's policies/).
     pub source: Option<PathBuf>,
     /// Task of the shipped policy to evaluate when no source is given (locomotion,
-    /// self-righting, stand-up); with a source, checked against the source's task.
+    /// self-righting, stand-up, behavior-selector); with a source, checked against the
+    /// source's task.
     #[arg(long, value_name = "TASK")]
     pub task: Option<String>,
     /// Number of episodes.

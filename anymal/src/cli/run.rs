@@ -335,9 +335,22 @@ impl TermTable {
     }
 }
 
-/// The text a replay shows per frame: the task, and for recovery tasks the time or the goal.
+/// The text a replay shows per frame: the task, and for recovery tasks the time or the goal;
+/// for the behaviour selector the behaviour chosen and the true and estimated heights.
 fn replay_label(env: &AnymalEnv, name: &str) -> String {
     let r = &env.robots()[0];
+    if let Some(m) = &r.selector {
+        let t = r.steps as f64 * env.ctx().dt();
+        let chosen = m.choice.map_or("-", |b| b.name());
+        let recovered = match (r.episode.success, r.episode.success_time) {
+            (Some(true), Some(at)) => format!("; recovered at {at:.2} s"),
+            _ => String::new(),
+        };
+        return format!(
+            "t = {t:.2} s; behaviour: {chosen}; height {:.3} m, estimated {:.3} m{recovered}",
+            r.sim.kin.height, m.estimate
+        );
+    }
     match r.episode.success {
         Some(true) => format!(
             "{name}: goal reached at {:.2} s",
@@ -368,6 +381,7 @@ fn write_replay(
             command: None,
             seed: config.eval.seed,
             fps: 50.0,
+            push: None,
         },
         &mut |env| replay_label(env, name),
     )?;
@@ -428,9 +442,24 @@ fn train_in_pool(
     resume: bool,
     reporting: Reporting,
 ) -> Result<bool> {
-    let task = anymal::tasks::make(config.task, &config)?;
+    // The behaviour selector is kept by its type too: its height estimator is written beside
+    // the policy.
+    let selector = if config.task == TaskKind::BehaviorSelector {
+        Some(Arc::new(anymal::selector::Selector::new(&config)?))
+    } else {
+        None
+    };
+    let task: Arc<dyn Task> = match &selector {
+        Some(s) => s.clone(),
+        None => anymal::tasks::make(config.task, &config)?,
+    };
     let env = AnymalEnv::new(config.clone(), task.clone(), true)?;
     let text = config.to_toml();
+    let write_estimator = |selector: &anymal::selector::Selector| -> Result<PathBuf> {
+        let path = run_dir.join(ESTIMATOR_FILE);
+        selector.estimator().save(&path)?;
+        Ok(path)
+    };
     let comm = communicator()?;
     let (rank, world) = (comm.rank(), comm.size());
     let mut runner = if resume {
@@ -563,6 +592,14 @@ fn train_in_pool(
         if let Some(r) = report {
             last_eval = Some((it, r));
         }
+        if let Some(sel) = &selector {
+            let every = config.train.checkpoint_every.max(1);
+            if it % every == 0 || it >= max_iterations {
+                if let Err(e) = write_estimator(sel) {
+                    hook_error.get_or_insert(e);
+                }
+            }
+        }
     });
     let summary = match trained {
         Ok(s) => s,
@@ -619,6 +656,9 @@ fn train_in_pool(
         println!("last evaluation (iteration {it}):\n{}", r.table());
     }
     println!("policy: {}", run_dir.join("policy.safetensors").display());
+    if let Some(sel) = &selector {
+        println!("height estimator: {}", write_estimator(sel)?.display());
+    }
     if summary.interrupted {
         println!("continue with: anymal train --resume {}", run_dir.display());
     }
@@ -801,29 +841,89 @@ fn embedded_config(file: &Path) -> Result<Option<Config>> {
     }
 }
 
-/// Loads the policy of `source` and checks it fits the task.
+/// Loads the policy of `source` and checks it fits the task. A behaviour selector also loads
+/// its height estimator ([`estimator_file`]).
 pub fn load_policy(src: &Source) -> Result<(Policy, Arc<dyn Task>)> {
     let policy = Policy::load(&src.policy_file)?;
-    let task = anymal::tasks::make(src.config.task, &src.config)?;
-    if policy.obs_dim() != task.obs_dim() || policy.action_dim() != 12 {
+    let task: Arc<dyn Task> = if src.config.task == TaskKind::BehaviorSelector {
+        let selector = anymal::selector::Selector::new(&src.config)?;
+        let file = estimator_file(src)?;
+        let estimator = anymal::estimator::HeightEstimator::load(&file)
+            .with_context(|| format!("cannot load the height estimator {}", file.display()))?;
+        selector.set_estimator(estimator);
+        Arc::new(selector)
+    } else {
+        anymal::tasks::make(src.config.task, &src.config)?
+    };
+    if policy.obs_dim() != task.obs_dim() || policy.action_dim() != task.action_dim() {
         bail!(
-            "{} takes {} observations and gives {} actions, but task `{}` has {} observations and 12 actions (a policy of another task?)",
+            "{} takes {} observations and gives {} actions, but task `{}` has {} observations and {} actions (a policy of another task?)",
             src.policy_file.display(),
             policy.obs_dim(),
             policy.action_dim(),
             src.config.task.name(),
-            task.obs_dim()
+            task.obs_dim(),
+            task.action_dim()
         );
     }
     Ok((policy, task))
 }
 
+/// The height estimator of a selector policy: `NAME.estimator.safetensors` beside the policy
+/// file, else the run directory's `policy.estimator.safetensors` (for its checkpoints).
+pub fn estimator_file(src: &Source) -> Result<PathBuf> {
+    let beside = anymal::selector::estimator_path(&src.policy_file);
+    let run = src.run_dir.join(ESTIMATOR_FILE);
+    [beside.clone(), run]
+        .into_iter()
+        .find(|p| p.is_file())
+        .with_context(|| {
+            format!(
+                "the behaviour selector {} has no height estimator: {} does not exist",
+                src.policy_file.display(),
+                beside.display()
+            )
+        })
+}
+
+/// The height estimator file a selector's training writes into its run directory.
+pub const ESTIMATOR_FILE: &str = "policy.estimator.safetensors";
+
+/// Parses `play --push TIME,VX,VY`.
+fn parse_push(s: &str) -> Result<anymal::record::Push> {
+    let v: Vec<f64> = s
+        .split(',')
+        .map(|x| x.trim().parse::<f64>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|_| anyhow::anyhow!("--push {s}: expected TIME,VX,VY (three numbers)"))?;
+    if v.len() != 3 || v.iter().any(|x| !x.is_finite()) {
+        bail!("--push {s}: expected TIME,VX,VY (three finite numbers)");
+    }
+    if v[0] < 0.0 || v[1].hypot(v[2]) > 20.0 {
+        bail!("--push {s}: expected TIME >= 0 s and a speed of at most 20 m/s");
+    }
+    Ok(anymal::record::Push {
+        time: v[0],
+        velocity: [v[1], v[2], 0.0],
+    })
+}
+
 /// `anymal play`.
 pub fn play(a: PlayArgs) -> Result<()> {
     let mut src = resolve_or_shipped(a.source.as_deref(), a.task.as_deref())?;
+    let push = a.push.as_deref().map(parse_push).transpose()?;
+    if push.is_some() && src.config.task == TaskKind::BehaviorSelector {
+        src.config.selector.eval_start = anymal::selector::Start::Standing;
+    }
     if let Some(f) = &a.fall {
-        if src.config.task != anymal::config::TaskKind::SelfRighting {
-            bail!("--fall applies to self-righting policies only");
+        if !matches!(
+            src.config.task,
+            TaskKind::SelfRighting | TaskKind::BehaviorSelector
+        ) {
+            bail!("--fall applies to self-righting and behavior-selector policies only");
+        }
+        if push.is_some() {
+            bail!("--fall and --push: a pushed robot starts standing; give one of them");
         }
         src.config.self_righting.orientation = match f.as_str() {
             "random" => anymal::config::FallOrientation::Random,
@@ -853,6 +953,7 @@ pub fn play(a: PlayArgs) -> Result<()> {
             command,
             seed: a.seed,
             fps: 50.0,
+            push,
         },
         &mut |env| replay_label(env, name),
     )?;
