@@ -279,7 +279,7 @@ pub fn reference_pair(
     env.set_curriculum(1.0);
     let od = env.obs_dim();
     let (mut obs, mut final_obs) = (vec![0.0; od], vec![0.0; od]);
-    let mut action = vec![0.0; NJ];
+    let mut action = vec![0.0; env.action_dim()];
     let (mut rew, mut te, mut tr) = ([0.0], [false], [false]);
     env.reset(REFERENCE_SEED, &mut obs);
     let locomotion = config.task == TaskKind::Locomotion;

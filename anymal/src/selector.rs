@@ -457,6 +457,14 @@ impl Selector {
         })
     }
 
+    /// The selector of a trained policy: [`Selector::new`] with the height estimator read
+    /// from `estimator_file` (an error names the file).
+    pub fn with_estimator(config: &Config, estimator_file: &Path) -> Result<Self, SelectorError> {
+        let selector = Self::new(config)?;
+        selector.set_estimator(HeightEstimator::load(estimator_file).map_err(Box::new)?);
+        Ok(selector)
+    }
+
     /// The frozen behaviours, by category index.
     pub fn behaviors(&self) -> &[Frozen; NB] {
         &self.behaviors
@@ -596,14 +604,9 @@ impl Task for Selector {
         }
         r.command = sample_command(&ctx.config, &mut r.rng);
         r.command_timer = (ctx.config.commands.resample_s / ctx.dt()).round().max(1.0) as u64;
-        let training = ctx.training_iteration.is_some();
         let m = r.selector.get_or_insert_with(Default::default);
         m.choice = None;
         m.start = start;
-        if training && m.replay.is_none() {
-            m.replay =
-                ReplayMemory::new(cfg.estimator.replay_per_robot, estimator::INPUT_DIM, 1).ok();
-        }
         Ok(())
     }
 
@@ -620,6 +623,11 @@ impl Task for Selector {
             let m = r.selector.get_or_insert_with(Default::default);
             m.estimate = est;
             if training {
+                // Made at the robot's first training observation (its only allocation).
+                let capacity = ctx.config.selector.estimator.replay_per_robot;
+                if m.replay.is_none() {
+                    m.replay = ReplayMemory::new(capacity, estimator::INPUT_DIM, 1).ok();
+                }
                 if let Some(replay) = m.replay.as_mut() {
                     replay.push(&input, &[truth]);
                 }

@@ -537,3 +537,87 @@ fn eval_config_may_select_another_drive_model() {
     );
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// The behaviour selector end to end: a short training writes the policy and its height
+/// estimator; `eval` reports the selector's figures, `play --push` records a replay that
+/// shows the behaviour and the heights; a selector without its estimator, and a behaviour of
+/// the wrong task, are refused in one line naming the file or the field (exit 2).
+#[test]
+fn behavior_selector_trains_plays_evaluates_and_refuses_what_is_missing() {
+    let dir = tmp("selector");
+    ok(&anymal(
+        &[
+            "train",
+            "--task",
+            "behavior-selector",
+            "--envs",
+            "4",
+            "--iterations",
+            "2",
+            "--steps-per-env",
+            "8",
+            "--eval-every",
+            "0",
+            "--run-dir",
+            "sel",
+        ],
+        &dir,
+    ));
+    let run = dir.join("sel");
+    assert!(run.join("policy.safetensors").is_file());
+    assert!(run.join("policy.estimator.safetensors").is_file());
+    let out = anymal(
+        &[
+            "eval",
+            "sel",
+            "--episodes",
+            "2",
+            "--seconds",
+            "1",
+            "--json",
+            "e.json",
+        ],
+        &dir,
+    );
+    ok(&out);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(text.contains("height estimate error, fallen"), "{text}");
+    let report: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("e.json")).unwrap()).unwrap();
+    assert_eq!(report["selector"]["choices"].as_array().unwrap().len(), 3);
+    ok(&anymal(
+        &[
+            "play",
+            "sel",
+            "--push",
+            "0.3,0,2",
+            "--seconds",
+            "0.6",
+            "--record",
+            "p.html",
+        ],
+        &dir,
+    ));
+    let page = std::fs::read_to_string(dir.join("p.html")).unwrap();
+    assert!(page.contains("behaviour: ") && page.contains("estimated"));
+    fails_with(
+        &anymal(&["play", "sel", "--push", "0.3,zero"], &dir),
+        "expected TIME,VX,VY",
+    );
+    std::fs::remove_file(run.join("policy.estimator.safetensors")).unwrap();
+    fails_with(
+        &anymal(&["eval", "sel", "--episodes", "1"], &dir),
+        "policy.estimator.safetensors does not exist",
+    );
+    std::fs::write(
+        dir.join("bad.toml"),
+        "task = \"behavior-selector\"\n[selector]\nstand_up = \"self-righting\"\n",
+    )
+    .unwrap();
+    fails_with(
+        &anymal(&["train", "--config", "bad.toml", "--run-dir", "bad"], &dir),
+        "trained for task `self-righting`, expected `stand-up`",
+    );
+    assert!(!dir.join("bad").exists());
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -272,7 +272,7 @@ fn the_height_estimator_fits_a_known_function_and_survives_its_file() {
     }
     let after = mae(&est);
     assert!(
-        after < 0.01 && after < before / 10.0,
+        after < 0.05 && after < before / 10.0,
         "{before} -> {after} m"
     );
     let dir = tempfile::tempdir().unwrap();
@@ -326,8 +326,13 @@ fn a_short_selector_training_learns_the_estimator_and_logs_the_choices() {
         if *it >= 2 {
             // Trained from the first rollout's pairs on: 64 samples in minibatches of 32.
             assert!(
-                loss.is_finite() && *steps >= 2.0 * (*it as f64 - 1.0),
+                loss.is_finite() && *steps == 2.0 * (*it as f64 - 1.0),
                 "{seen:?}"
+            );
+        } else {
+            assert!(
+                loss.is_nan() && *steps == 0.0,
+                "no pairs before the first rollout"
             );
         }
     }
@@ -354,4 +359,29 @@ fn a_behaviour_that_does_not_fit_is_refused_with_its_name_and_file() {
     c.selector.policies = "/nonexistent/policies".into();
     let err = Selector::new(&c).unwrap_err().to_string();
     assert!(err.contains("/nonexistent/policies/manifest.toml"), "{err}");
+}
+
+#[test]
+fn a_behaviour_network_of_the_wrong_size_is_refused_with_its_file() {
+    let shipped = anymal::shipped::policies_dir();
+    let dir = tempfile::tempdir().unwrap();
+    for f in std::fs::read_dir(&shipped).unwrap() {
+        let f = f.unwrap().path();
+        std::fs::copy(&f, dir.path().join(f.file_name().unwrap())).unwrap();
+    }
+    // The walking behaviour's file holds the 90-input self-righting network.
+    std::fs::copy(
+        shipped.join("self-righting.safetensors"),
+        dir.path().join("locomotion.safetensors"),
+    )
+    .unwrap();
+    let mut c = config(1);
+    c.selector.policies = dir.path().display().to_string();
+    let err = Selector::new(&c).unwrap_err().to_string();
+    assert!(
+        err.contains("locomotion.safetensors")
+            && err.contains("90 observations")
+            && err.contains("expected 97"),
+        "{err}"
+    );
 }

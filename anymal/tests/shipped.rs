@@ -1,7 +1,8 @@
 //! Every policy shipped in `policies/` still does its job in the current simulator, each with
 //! the configuration it was trained with (fixed seeds, noise off, the mean action):
 //! locomotion policies walk 5 s at 0.8 m/s without a fall; self-righting rights the robot from
-//! a set of fixed falls; stand-up stands from fixed sitting starts. A change to physics,
+//! a set of fixed falls; stand-up stands from fixed sitting starts; the behaviour selector
+//! (with its height estimator) recovers from fixed falls within 5 s and walks on. A change to physics,
 //! observations or actions that breaks a shipped policy fails here; when such a change is
 //! intended, retrain and replace the policy (and its manifest entry) in the same change.
 
@@ -30,7 +31,16 @@ fn every_shipped_policy_still_does_its_job() {
         let name = entry.name.clone();
         let s = resolve_entry(&dir, entry).unwrap();
         let mut policy = Policy::load(&s.policy_file).unwrap();
-        let task = anymal::tasks::make(s.config.task, &s.config).unwrap();
+        let task: std::sync::Arc<dyn anymal::task::Task> =
+            if s.config.task == TaskKind::BehaviorSelector {
+                // The selector with its estimator, and its behaviours as the manifest ships them.
+                let file = anymal::selector::estimator_path(&s.policy_file);
+                std::sync::Arc::new(
+                    anymal::selector::Selector::with_estimator(&s.config, &file).unwrap(),
+                )
+            } else {
+                anymal::tasks::make(s.config.task, &s.config).unwrap()
+            };
         assert_eq!(policy.obs_dim(), task.obs_dim(), "{name}");
         let mut config = s.config.clone();
         match s.config.task {
@@ -44,8 +54,9 @@ fn every_shipped_policy_still_does_its_job() {
                 assert!(r.vx_error < 0.25, "{name} tracks 0.8 m/s: {}", r.table());
                 assert!(r.mean_speed > 0.6, "{name} walks: {}", r.table());
             }
-            TaskKind::SelfRighting | TaskKind::StandUp => {
-                let n = 64;
+            TaskKind::SelfRighting | TaskKind::StandUp | TaskKind::BehaviorSelector => {
+                let selector = s.config.task == TaskKind::BehaviorSelector;
+                let n = if selector { 32 } else { 64 };
                 let r = pool.install(|| {
                     let mut ev = Evaluator::new(&config, task, n).unwrap();
                     ev.run(&mut policy, n, 77, None)
@@ -65,8 +76,16 @@ fn every_shipped_policy_still_does_its_job() {
                     100.0 * shipped,
                     r.table()
                 );
+                if selector {
+                    // Recovered, the whole controller walks on: it tracks the command.
+                    let sel = r.selector.as_ref().unwrap();
+                    assert!(
+                        sel.after_steps > 0 && sel.after_error[0] < 0.3,
+                        "{name} walks after recovery: {}",
+                        r.table()
+                    );
+                }
             }
-            TaskKind::BehaviorSelector => panic!("{name}: no check for this task yet"),
         }
     }
 }

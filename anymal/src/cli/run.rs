@@ -846,12 +846,11 @@ fn embedded_config(file: &Path) -> Result<Option<Config>> {
 pub fn load_policy(src: &Source) -> Result<(Policy, Arc<dyn Task>)> {
     let policy = Policy::load(&src.policy_file)?;
     let task: Arc<dyn Task> = if src.config.task == TaskKind::BehaviorSelector {
-        let selector = anymal::selector::Selector::new(&src.config)?;
         let file = estimator_file(src)?;
-        let estimator = anymal::estimator::HeightEstimator::load(&file)
-            .with_context(|| format!("cannot load the height estimator {}", file.display()))?;
-        selector.set_estimator(estimator);
-        Arc::new(selector)
+        Arc::new(anymal::selector::Selector::with_estimator(
+            &src.config,
+            &file,
+        )?)
     } else {
         anymal::tasks::make(src.config.task, &src.config)?
     };
@@ -1028,6 +1027,12 @@ pub fn eval(a: EvalArgs) -> Result<()> {
 /// `anymal export`.
 pub fn export(a: ExportArgs) -> Result<()> {
     let src = resolve(&a.source)?;
+    if src.config.task == TaskKind::BehaviorSelector {
+        bail!(
+            "{}: exporting the behaviour selector (with its three behaviours and its height estimator) is not available yet; export each behaviour's policy from policies/ instead",
+            src.policy_file.display()
+        );
+    }
     let (mut policy, task) = load_policy(&src)?;
     let onnx = a.format == ExportFormat::Onnx;
     let out = a.out.unwrap_or_else(|| {
