@@ -763,8 +763,8 @@ impl Default for SelectorConfig {
 
 /// Random pushes: while the base is upright (tilt under 0.5 rad) and over 0.35 m high, a push
 /// comes with probability `dt / interval_s` each control step and adds a horizontal base
-/// velocity of a random direction and a speed uniform in `speed` (an impulse of base mass
-/// times that speed, applied at the base's centre).
+/// velocity of a random direction and a speed uniform in `speed` to the base, the joint
+/// velocities kept (the whole robot takes that velocity: an impulse of its 52 kg times it).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
 pub struct PushConfig {

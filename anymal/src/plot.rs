@@ -468,6 +468,34 @@ pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, 
             "curriculum.png",
             spec("curriculum factor", "factor (1)", &["curriculum"]),
         ),
+        (
+            "reward_rate.png",
+            spec(
+                "reward per simulated second (all robots)",
+                "reward per second",
+                &["train/reward_rate"],
+            ),
+        ),
+        (
+            "selector_choices.png",
+            spec(
+                "behaviour selector: choices in the rollouts",
+                "fraction of control steps",
+                &[
+                    "selector/choice_self-righting",
+                    "selector/choice_stand-up",
+                    "selector/choice_walk",
+                ],
+            ),
+        ),
+        (
+            "estimator_loss.png",
+            spec(
+                "height estimator: squared error of the sampled pairs",
+                "mean squared error (m²)",
+                &["estimator/loss"],
+            ),
+        ),
     ];
     let mut written = Vec::new();
     for (file, chart) in charts {

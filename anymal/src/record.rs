@@ -57,7 +57,8 @@ pub struct RecordOptions {
     /// Frames per second of the recording.
     pub fps: f64,
     /// A push: at `time` (s) the base's velocity changes by `velocity` (m/s, in the heading
-    /// frame: x forward, y left, z up; an impulse of the base's mass times it,
+    /// frame: x forward, y left, z up; the joint velocities are kept, so the whole robot
+    /// takes that velocity change: an impulse of its total mass, 52 kg, times it,
     /// [`crate::selector::push_robot`]).
     pub push: Option<Push>,
 }

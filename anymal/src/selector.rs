@@ -285,6 +285,21 @@ impl Frozen {
         })
     }
 
+    /// The action scale it was trained with (`target = reference + scale · a`).
+    pub fn action_scale(&self) -> f64 {
+        self.action_scale
+    }
+
+    /// The action clip it was trained with.
+    pub fn action_clip(&self) -> f64 {
+        self.action_clip
+    }
+
+    /// Its policy (actor, distribution, observation normalization).
+    pub fn policy(&self) -> &rl::policy::Policy {
+        &self.policy
+    }
+
     /// The behaviour's observation row of robot `r` (noise-free), with the previous joint
     /// targets as its previous action (zero at an episode's first step); returns its width.
     fn observe(&self, r: &mut RobotState, ctx: &TaskCtx, first: bool, out: &mut [f32]) -> usize {
@@ -526,8 +541,9 @@ impl Selector {
     }
 }
 
-/// Adds the world-frame velocity `dv` (m/s) to robot `r`'s base (a push of base mass times
-/// `dv` at the base's centre) and updates its kinematics.
+/// Adds the world-frame velocity `dv` (m/s) to robot `r`'s base, the joint velocities kept
+/// (every body takes `dv`: a push of the robot's total mass times `dv` through its centre of
+/// mass), and updates its kinematics.
 pub fn push_robot(ctx: &TaskCtx, r: &mut RobotState, dv: [f64; 3]) {
     let rot = r.sim.kin.base_rot;
     // The base velocity of the state is in the base frame: v_b += Rᵀ Δv_w.

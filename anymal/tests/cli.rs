@@ -604,6 +604,28 @@ fn behavior_selector_trains_plays_evaluates_and_refuses_what_is_missing() {
         &anymal(&["play", "sel", "--push", "0.3,zero"], &dir),
         "expected TIME,VX,VY",
     );
+    // The export: the selector, its estimator and the three behaviours, one description.
+    ok(&anymal(
+        &["export", "sel", "--out", "x/sel.safetensors"],
+        &dir,
+    ));
+    for f in [
+        "sel.safetensors",
+        "sel.estimator.safetensors",
+        "sel.self-righting.safetensors",
+        "sel.stand-up.safetensors",
+        "sel.walk.safetensors",
+    ] {
+        assert!(dir.join("x").join(f).is_file(), "{f}");
+    }
+    let desc: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("x/sel.json")).unwrap()).unwrap();
+    assert_eq!(desc["format"], "anymal-selector-1");
+    assert_eq!(desc["behaviours"].as_array().unwrap().len(), 3);
+    assert_eq!(desc["selector"]["observation_size"], 100);
+    assert_eq!(desc["height_estimator"]["input_size"], 75);
+    let exported = rl::policy::Policy::load(&dir.join("x/sel.walk.safetensors")).unwrap();
+    assert_eq!(exported.obs_dim(), 97);
     std::fs::remove_file(run.join("policy.estimator.safetensors")).unwrap();
     fails_with(
         &anymal(&["eval", "sel", "--episodes", "1"], &dir),

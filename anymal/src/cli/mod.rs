@@ -125,10 +125,10 @@ pub struct PlayArgs {
     /// Self-righting and the behaviour selector: how the robot falls (random, back or side).
     #[arg(long, value_name = "random|back|side")]
     pub fall: Option<String>,
-    /// Push the robot at TIME seconds: its base velocity changes by (VX, VY) m/s in its
-    /// heading frame (x forward, y left), an impulse of the base's mass (about 19 kg) times
-    /// that. The behaviour selector then starts standing instead of fallen, e.g.
-    /// `--push 1.5,0,3` pushes a walking robot over to its left.
+    /// Push the robot at TIME seconds: its velocity changes by (VX, VY) m/s in its heading
+    /// frame (x forward, y left), an impulse of its mass (52 kg) times that. The behaviour
+    /// selector then starts standing instead of fallen, e.g. `--push 1.5,0,4` pushes a
+    /// walking robot over to its left.
     #[arg(long, value_name = "TIME,VX,VY", allow_hyphen_values = true)]
     pub push: Option<String>,
     /// Fixed velocity command `vx,vy,yaw` (default: sampled as in training).

@@ -1028,10 +1028,7 @@ pub fn eval(a: EvalArgs) -> Result<()> {
 pub fn export(a: ExportArgs) -> Result<()> {
     let src = resolve(&a.source)?;
     if src.config.task == TaskKind::BehaviorSelector {
-        bail!(
-            "{}: exporting the behaviour selector (with its three behaviours and its height estimator) is not available yet; export each behaviour's policy from policies/ instead",
-            src.policy_file.display()
-        );
+        return export_selector(&src, a.out, a.format);
     }
     let (mut policy, task) = load_policy(&src)?;
     let onnx = a.format == ExportFormat::Onnx;
@@ -1103,6 +1100,113 @@ pub fn export(a: ExportArgs) -> Result<()> {
     println!(
         "policy written to {} (description {})",
         out.display(),
+        json.display()
+    );
+    Ok(())
+}
+
+/// `anymal export` of a behaviour selector: the selector's policy, its height estimator and
+/// the three behaviours' policies side by side, with one JSON description of everything a
+/// controller runs (docs/export.md, "The behaviour selector").
+fn export_selector(src: &Source, out: Option<PathBuf>, format: ExportFormat) -> Result<()> {
+    if format == ExportFormat::Onnx {
+        bail!("export of the behaviour selector: --format onnx is not available; use safetensors");
+    }
+    let (policy, task) = load_policy(src)?;
+    let file = estimator_file(src)?;
+    let selector = anymal::selector::Selector::with_estimator(&src.config, &file)?;
+    let out = out.unwrap_or_else(|| src.run_dir.join("export").join("policy.safetensors"));
+    let json = out.with_extension("json");
+    if json == out {
+        bail!(
+            "--out {}: the description is written to FILE.json; choose another name",
+            out.display()
+        );
+    }
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        std::fs::create_dir_all(parent)
+            .with_context(|| format!("cannot create {}", parent.display()))?;
+    }
+    let name = |f: &Path| f.file_name().map(|n| n.to_string_lossy().into_owned());
+    policy.save(&out)?;
+    let est_out = anymal::selector::estimator_path(&out);
+    selector.estimator().save(&est_out)?;
+    let stem = out
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let c = &src.config;
+    let noise = &c.noise;
+    let mut behaviours = Vec::new();
+    for f in selector.behaviors() {
+        let b = f.behavior;
+        let path = out.with_file_name(format!("{stem}.{}.safetensors", b.name()));
+        f.policy().save(&path)?;
+        behaviours.push(serde_json::json!({
+            "index": b as usize,
+            "name": b.name(),
+            "trained_as": f.name,
+            "policy_file": name(&path),
+            "task": b.task().name(),
+            "observation_size": b.obs_dim(),
+            "observation_layout": anymal::export::layout_json(b.task(), noise),
+            "action_reference": b.reference(),
+            "action_scale": f.action_scale(),
+            "action_clip": f.action_clip(),
+            "joint_target": "action_reference + action_scale * clip(action, -action_clip, action_clip)",
+            "previous_action": "the previous joint targets as this behaviour's action: clip((target - action_reference) / action_scale, -action_clip, action_clip); zero at the first step",
+        }));
+    }
+    let mut layout = anymal::export::layout_json(TaskKind::Locomotion, noise);
+    if let Some(a) = layout.as_array_mut() {
+        a.push(serde_json::json!({
+            "start": anymal::locomotion::OBS_DIM,
+            "size": anymal::selector::NB,
+            "quantity": "previous_choice",
+            "description": "the behaviour chosen at the previous control step, one-hot in behaviour order (all zero at the first step)",
+            "unit": "",
+            "scale": 1.0,
+            "noise": 0.0,
+        }));
+    }
+    let estimator_input = [
+        ("gravity", 0, 3),
+        ("joint_position", 3, 12),
+        ("joint_velocity", 15, 12),
+        ("joint_error_history", 27, 24),
+        ("joint_velocity_history", 51, 24),
+    ]
+    .map(|(q, start, size)| serde_json::json!({"quantity": q, "start": start, "size": size}));
+    let desc = serde_json::json!({
+        "format": "anymal-selector-1",
+        "task": c.task.name(),
+        "selector": {
+            "policy_file": name(&out),
+            "policy_format": rl::policy::POLICY_FORMAT,
+            "observation_size": task.obs_dim(),
+            "observation_layout": layout,
+            "action": "one value: the index of the behaviour with the largest logit (the deterministic choice)",
+            "normalization": "obs_norm.mean and obs_norm.var in the policy file, as for every rl policy",
+        },
+        "behaviours": behaviours,
+        "height_estimator": {
+            "file": name(&est_out),
+            "format": anymal::estimator::FORMAT,
+            "input_size": anymal::estimator::INPUT_DIM,
+            "input_layout": estimator_input,
+            "normalization": "norm.mean and norm.var in the file: clip((x - mean) / sqrt(var + eps), -clip, clip) before the MLP (eps and clip in its norm metadata)",
+            "output": "the base height above the ground (m); it replaces the height in the selector's and the walking behaviour's observations",
+        },
+        "joint_order": anymal::robot::JOINT_NAMES,
+        "nominal_joint_positions": anymal::robot::NOMINAL_JOINTS,
+        "control_period_s": c.env.physics_dt * c.env.decimation as f64,
+        "config_toml": c.to_toml(),
+    });
+    anymal_write(&json, serde_json::to_string_pretty(&desc)?.as_bytes())?;
+    println!(
+        "behaviour selector written to {} (estimator {}, behaviours beside it, description {})",
+        out.display(),
+        est_out.display(),
         json.display()
     );
     Ok(())
