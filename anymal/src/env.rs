@@ -7,7 +7,7 @@
 //! next (each robot's simulation, drive and contact warm start, random generator, command and
 //! timer, observation histories, gait, episode counters and metrics; the curriculum, the
 //! training iteration, the episode length and the counters; self-righting's pool of settled
-//! falls), so a resumed training run
+//! falls; the behaviour selector's memories and its height estimator, [`Task::save_state`]), so a resumed training run
 //! continues bit-identically to an uninterrupted one.
 //! Robustness: a robot whose simulation fails (a non-finite state) is reset and counted
 //! (`sim/non_finite_resets`), and its step is reported as terminated; the run goes on.

@@ -45,6 +45,12 @@ demo_robots = 4
 demo_episodes = 1
 epochs = 2
 minibatch = 64
+
+# The behaviour selector: its estimate in the loop from iteration 2, small regressions.
+[selector.estimator]
+warmup_iterations = 1
+samples = 64
+minibatch = 32
 "#;
 
 fn tmp(name: &str) -> PathBuf {
@@ -237,6 +243,22 @@ fn self_righting_resumes_bit_identically() {
         ],
         &lone,
     ));
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+/// The behaviour selector: 4 iterations straight equal 2 then `--resume` to 4, row for row
+/// (the estimator's loss, the choices and the evaluations included), and the two runs write
+/// the same height estimator: its weights, optimizer and sampling generator and every robot's
+/// replay memory are in the checkpoint.
+#[test]
+fn the_behaviour_selector_resumes_bit_identically() {
+    let dir = tmp("selector");
+    let (full, half) = straight_and_resumed(&dir, "behavior-selector", 4);
+    let (a, b) = (rows(&full), rows(&half));
+    assert_eq!(a.len(), 4);
+    assert_eq!(a, b);
+    let est = |run: &Path| std::fs::read(run.join("policy.estimator.safetensors")).unwrap();
+    assert_eq!(est(&full), est(&half));
     std::fs::remove_dir_all(&dir).ok();
 }
 

@@ -92,13 +92,25 @@ fn measure(
     let dt = env.ctx().dt();
     let mut obs = vec![0.0; n * od];
     let mut fo = vec![0.0; n * od];
-    let mut act = vec![0.0f32; n * NJ];
-    let mut pol_act = vec![0.0f32; n * NJ];
+    let ad = env.action_dim();
+    let mut act = vec![0.0f32; n * ad];
+    let mut pol_act = vec![0.0f32; n * ad];
     let (mut rew, mut te, mut tr) = (vec![0.0; n], vec![false; n], vec![false; n]);
     env.reset(3, &mut obs);
     let mut policy = policy;
     let mut step = |env: &mut AnymalEnv, k: u64, obs: &mut Vec<f32>| {
-        fill_actions(case, k, dt, &mut act);
+        if ad == NJ {
+            fill_actions(case, k, dt, &mut act);
+        } else {
+            // The behaviour selector: each robot runs one behaviour for half a second, then
+            // the next (standing: walking only).
+            for (i, a) in act.iter_mut().enumerate() {
+                *a = match case {
+                    Case::Standing => 2.0,
+                    Case::Walking => ((k / 50 + i as u64) % 3) as f32,
+                };
+            }
+        }
         if let Some(p) = policy.as_deref_mut() {
             // Inference runs (its cost is what is measured); the scripted actions drive the
             // robots so that the physics is the same with and without it.
@@ -181,7 +193,12 @@ fn measure_all(a: &BenchArgs, mut config: Config, threads: usize) -> Result<()> 
         None => {
             let task = anymal::tasks::make(config.task, &config)?;
             let mut rng = <rand_chacha::ChaCha8Rng as rand::SeedableRng>::seed_from_u64(1);
-            let ac = rl::ppo::ActorCritic::new(task.obs_dim(), NJ, &config.train.policy, &mut rng)?;
+            let ac = rl::ppo::ActorCritic::new(
+                task.obs_dim(),
+                task.action_dim(),
+                &config.train.policy,
+                &mut rng,
+            )?;
             let dist =
                 rl::distribution::distribution_from_json(&ac.dist.to_json(), ac.dist.params())?;
             rl::policy::Policy::new(
