@@ -248,8 +248,8 @@ fn self_righting_resumes_bit_identically() {
 
 /// The behaviour selector: 4 iterations straight equal 2 then `--resume` to 4, row for row
 /// (the estimator's loss, the choices and the evaluations included), and the two runs write
-/// the same height estimator: its weights, optimizer and sampling generator and every robot's
-/// replay memory are in the checkpoint.
+/// the same height estimator (weights and normalization): its weights, optimizer and sampling
+/// generator and every robot's replay memory are in the checkpoint.
 #[test]
 fn the_behaviour_selector_resumes_bit_identically() {
     let dir = tmp("selector");
@@ -257,8 +257,13 @@ fn the_behaviour_selector_resumes_bit_identically() {
     let (a, b) = (rows(&full), rows(&half));
     assert_eq!(a.len(), 4);
     assert_eq!(a, b);
-    let est = |run: &Path| std::fs::read(run.join("policy.estimator.safetensors")).unwrap();
-    assert_eq!(est(&full), est(&half));
+    // The same estimator (the file's metadata order is the writer's, so compare contents).
+    let est = |run: &Path| {
+        anymal::estimator::HeightEstimator::load(&run.join("policy.estimator.safetensors")).unwrap()
+    };
+    let (e1, e2) = (est(&full), est(&half));
+    assert_eq!(e1.regressor.mlp.params(), e2.regressor.mlp.params());
+    assert_eq!(e1.norm.stats, e2.norm.stats);
     std::fs::remove_dir_all(&dir).ok();
 }
 
