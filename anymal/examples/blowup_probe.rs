@@ -92,7 +92,7 @@ fn main() -> anyhow::Result<()> {
 fn trace_step(env: &AnymalEnv, i: usize, action: &[f32]) -> anyhow::Result<()> {
     let ctx = env.ctx();
     let mut r = env.robots()[i].clone();
-    let targets = anymal::env::action_targets(ctx, env.task().as_ref(), &mut r, action);
+    let targets = env.task().targets(ctx, &mut r, action);
     let model = &ctx.shared.robot.model;
     let mut sim = r.sim;
     println!("targets {:?}", targets.map(|t| (t * 100.0).round() / 100.0));

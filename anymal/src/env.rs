@@ -334,22 +334,10 @@ impl AnymalEnv {
     }
 }
 
-/// The joint targets of robot `r` for the policy's `action` ([`Task::targets`]: by default
-/// each component clipped to `env.action_clip`, a non-finite one replaced by 0, then turned
-/// into targets by [`Task::act`]).
-pub fn action_targets(
-    ctx: &TaskCtx,
-    task: &dyn Task,
-    r: &mut RobotState,
-    action: &[f32],
-) -> [f64; NJ] {
-    task.targets(ctx, r, action)
-}
-
 /// One robot's control step; returns (reward, terminated, truncated).
 ///
-/// The environment's part is only the simulation and the episode boundary: clip the action,
-/// let the task turn it into joint targets ([`Task::act`]), step the physics, let the task
+/// The environment's part is only the simulation and the episode boundary: let the task turn
+/// the action into joint targets ([`Task::targets`]), step the physics, let the task
 /// judge the step ([`Task::evaluate`]), and at the end of an episode keep the final
 /// observation and reset. Everything the task keeps (histories, gait, command, metrics) is
 /// updated by the task.
@@ -365,7 +353,7 @@ fn step_robot(
     episode_steps: u64,
     non_finite: &mut u64,
 ) -> (f32, bool, bool) {
-    let targets = action_targets(ctx, task, r, action);
+    let targets = task.targets(ctx, r, action);
     let ok = r.sim.control_step(&ctx.shared, &targets).is_ok() && r.sim.is_finite();
     r.steps += 1;
     let Outcome { reward, terminated } = if ok {

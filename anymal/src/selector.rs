@@ -360,8 +360,6 @@ impl Frozen {
 pub struct SelectorMemory {
     /// The behaviour chosen at the last control step (`None` at an episode's start).
     pub choice: Option<Behavior>,
-    /// Where the current episode started.
-    pub start: Start,
     /// The last estimated height (m).
     pub estimate: f64,
     /// The height estimator's replay memory (training only).
@@ -622,7 +620,6 @@ impl Task for Selector {
         r.command_timer = (ctx.config.commands.resample_s / ctx.dt()).round().max(1.0) as u64;
         let m = r.selector.get_or_insert_with(Default::default);
         m.choice = None;
-        m.start = start;
         Ok(())
     }
 

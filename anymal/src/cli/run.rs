@@ -844,16 +844,31 @@ fn embedded_config(file: &Path) -> Result<Option<Config>> {
 /// Loads the policy of `source` and checks it fits the task. A behaviour selector also loads
 /// its height estimator ([`estimator_file`]).
 pub fn load_policy(src: &Source) -> Result<(Policy, Arc<dyn Task>)> {
+    if src.config.task == TaskKind::BehaviorSelector {
+        let (policy, selector) = load_selector(src)?;
+        return Ok((policy, selector));
+    }
     let policy = Policy::load(&src.policy_file)?;
-    let task: Arc<dyn Task> = if src.config.task == TaskKind::BehaviorSelector {
-        let file = estimator_file(src)?;
-        Arc::new(anymal::selector::Selector::with_estimator(
-            &src.config,
-            &file,
-        )?)
-    } else {
-        anymal::tasks::make(src.config.task, &src.config)?
-    };
+    let task = anymal::tasks::make(src.config.task, &src.config)?;
+    check_sizes(src, &policy, &*task)?;
+    Ok((policy, task))
+}
+
+/// Loads a behaviour selector's policy and builds the selector with its behaviours and its
+/// height estimator ([`estimator_file`]), checked to fit each other.
+fn load_selector(src: &Source) -> Result<(Policy, Arc<anymal::selector::Selector>)> {
+    let policy = Policy::load(&src.policy_file)?;
+    let file = estimator_file(src)?;
+    let selector = Arc::new(anymal::selector::Selector::with_estimator(
+        &src.config,
+        &file,
+    )?);
+    check_sizes(src, &policy, &*selector)?;
+    Ok((policy, selector))
+}
+
+/// Checks that `policy` takes `task`'s observations and gives its actions.
+fn check_sizes(src: &Source, policy: &Policy, task: &dyn Task) -> Result<()> {
     if policy.obs_dim() != task.obs_dim() || policy.action_dim() != task.action_dim() {
         bail!(
             "{} takes {} observations and gives {} actions, but task `{}` has {} observations and {} actions (a policy of another task?)",
@@ -865,7 +880,7 @@ pub fn load_policy(src: &Source) -> Result<(Policy, Arc<dyn Task>)> {
             task.action_dim()
         );
     }
-    Ok((policy, task))
+    Ok(())
 }
 
 /// The height estimator of a selector policy: `NAME.estimator.safetensors` beside the policy
@@ -1040,17 +1055,7 @@ pub fn export(a: ExportArgs) -> Result<()> {
         };
         src.run_dir.join("export").join(name)
     });
-    let json = out.with_extension("json");
-    if json == out {
-        bail!(
-            "--out {}: the description is written to FILE.json; choose another name",
-            out.display()
-        );
-    }
-    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        std::fs::create_dir_all(parent)
-            .with_context(|| format!("cannot create {}", parent.display()))?;
-    }
+    let json = prepare_export(&out)?;
     if onnx {
         policy.save_onnx(&out)?;
     } else {
@@ -1105,17 +1110,9 @@ pub fn export(a: ExportArgs) -> Result<()> {
     Ok(())
 }
 
-/// `anymal export` of a behaviour selector: the selector's policy, its height estimator and
-/// the three behaviours' policies side by side, with one JSON description of everything a
-/// controller runs (docs/export.md, "The behaviour selector").
-fn export_selector(src: &Source, out: Option<PathBuf>, format: ExportFormat) -> Result<()> {
-    if format == ExportFormat::Onnx {
-        bail!("export of the behaviour selector: --format onnx is not available; use safetensors");
-    }
-    let (policy, task) = load_policy(src)?;
-    let file = estimator_file(src)?;
-    let selector = anymal::selector::Selector::with_estimator(&src.config, &file)?;
-    let out = out.unwrap_or_else(|| src.run_dir.join("export").join("policy.safetensors"));
+/// The description file of an export to `out` (`FILE.json`, which must differ from `out`),
+/// with `out`'s directory created.
+fn prepare_export(out: &Path) -> Result<PathBuf> {
     let json = out.with_extension("json");
     if json == out {
         bail!(
@@ -1127,6 +1124,20 @@ fn export_selector(src: &Source, out: Option<PathBuf>, format: ExportFormat) -> 
         std::fs::create_dir_all(parent)
             .with_context(|| format!("cannot create {}", parent.display()))?;
     }
+    Ok(json)
+}
+
+/// `anymal export` of a behaviour selector: the selector's policy, its height estimator and
+/// the three behaviours' policies side by side, with one JSON description of everything a
+/// controller runs (docs/export.md, "The behaviour selector").
+fn export_selector(src: &Source, out: Option<PathBuf>, format: ExportFormat) -> Result<()> {
+    if format == ExportFormat::Onnx {
+        bail!("export of the behaviour selector: --format onnx is not available; use safetensors");
+    }
+    let (policy, selector) = load_selector(src)?;
+    let task: &dyn Task = &*selector;
+    let out = out.unwrap_or_else(|| src.run_dir.join("export").join("policy.safetensors"));
+    let json = prepare_export(&out)?;
     let name = |f: &Path| f.file_name().map(|n| n.to_string_lossy().into_owned());
     policy.save(&out)?;
     let est_out = anymal::selector::estimator_path(&out);
