@@ -57,8 +57,10 @@ fn mpirun(name: &str) {
         String::from_utf8_lossy(&out.stderr)
     );
     assert!(out.status.success(), "mpirun -n 2 {name} failed:\n{text}");
+    // The two ranks share one stdout, so libtest's pieces of a line ("test result: ", "ok")
+    // may interleave; each rank's summary counts are one write, so they are what is counted.
     assert!(
-        text.matches("test result: ok. 1 passed").count() == 2,
+        text.matches("1 passed; 0 failed").count() == 2,
         "both ranks must run {name}:\n{text}"
     );
 }
