@@ -23,6 +23,9 @@ pub enum TaskKind {
     StandUp,
     /// Choose among the behaviours (the seed's Algorithm 1).
     BehaviorSelector,
+    /// Follow velocity commands over rough terrain: a terrain curriculum, a height scan in
+    /// the observation, domain randomisation ([`crate::rough`]).
+    LocomotionRough,
 }
 
 impl TaskKind {
@@ -33,6 +36,7 @@ impl TaskKind {
             TaskKind::SelfRighting => "self-righting",
             TaskKind::StandUp => "stand-up",
             TaskKind::BehaviorSelector => "behavior-selector",
+            TaskKind::LocomotionRough => "locomotion-rough",
         }
     }
 
@@ -43,6 +47,7 @@ impl TaskKind {
             TaskKind::SelfRighting,
             TaskKind::StandUp,
             TaskKind::BehaviorSelector,
+            TaskKind::LocomotionRough,
         ]
         .into_iter()
         .find(|t| t.name() == s)
@@ -903,6 +908,85 @@ impl Default for RecoveredConfig {
     }
 }
 
+/// The height scan of the rough-terrain task: a grid of points around the base, in the
+/// base's heading frame (x forward, y left, yaw only), at which the ground height is sampled.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScanConfig {
+    /// Forward extent of the grid, `[back, front]` (m, heading frame).
+    #[schemars(extend("range" = "[-5, 5]", "unit" = "m", "ordered" = true))]
+    pub x: [f64; 2],
+    /// Lateral extent of the grid, `[right, left]` (m, heading frame).
+    #[schemars(extend("range" = "[-5, 5]", "unit" = "m", "ordered" = true))]
+    pub y: [f64; 2],
+    /// Spacing of the points (m).
+    #[schemars(extend("range" = "[0.02, 1]", "unit" = "m"))]
+    pub spacing: f64,
+    /// Each point's value is `base height − ground height − offset`, clipped to `±clip` (m).
+    #[schemars(extend("range" = "[0, 2]", "unit" = "m"))]
+    pub offset: f64,
+    /// Clip of the values (m).
+    #[schemars(extend("range" = "(0, 10]", "unit" = "m"))]
+    pub clip: f64,
+    /// Observation noise of each point in training (uniform in `±noise`, m).
+    #[schemars(extend("range" = "[0, 1]", "unit" = "m"))]
+    pub noise: f64,
+}
+
+impl Default for ScanConfig {
+    fn default() -> Self {
+        // legged_gym's ANYmal C grid: 17 x 11 points, 0.1 m apart, 1.6 m by 1.0 m.
+        Self {
+            x: [-0.8, 0.8],
+            y: [-0.5, 0.5],
+            spacing: 0.1,
+            offset: 0.5,
+            clip: 1.0,
+            noise: 0.05,
+        }
+    }
+}
+
+/// The terrain curriculum of the rough-terrain task (legged_gym's game-inspired rule): at the
+/// end of an episode a robot moves one row (difficulty level) up when it walked farther than
+/// half a tile from where it started, and one row down when it walked less than `demote` of
+/// the distance its commands asked for; a robot promoted past the hardest row goes to a random
+/// row.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct LevelCurriculumConfig {
+    /// Robots start training on a random row in `0..=initial_max_level`.
+    #[schemars(extend("range" = "[0, 1000]"))]
+    pub initial_max_level: usize,
+    /// Fraction of the commanded distance under which a robot moves down a row.
+    #[schemars(extend("range" = "[0, 1]"))]
+    pub demote: f64,
+    /// Half-width of the square around a tile's centre where robots are placed (m).
+    #[schemars(extend("range" = "[0, 10]", "unit" = "m"))]
+    pub spawn_spread: f64,
+}
+
+impl Default for LevelCurriculumConfig {
+    fn default() -> Self {
+        Self {
+            initial_max_level: 3,
+            demote: 0.5,
+            spawn_spread: 0.5,
+        }
+    }
+}
+
+/// The rough-terrain task (used when `task = "locomotion-rough"`; the terrain is `[terrain]`
+/// with `kind = "field"`).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema, Default)]
+#[serde(default, deny_unknown_fields)]
+pub struct RoughConfig {
+    /// The height scan appended to the locomotion observation.
+    pub scan: ScanConfig,
+    /// The terrain curriculum.
+    pub levels: LevelCurriculumConfig,
+}
+
 /// Everything that defines an `anymal` run.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
 #[serde(default, deny_unknown_fields)]
@@ -937,6 +1021,8 @@ pub struct Config {
     pub stand_up: StandUpConfig,
     /// The behaviour selector (used when `task = "behavior-selector"`).
     pub selector: SelectorConfig,
+    /// The rough-terrain task (used when `task = "locomotion-rough"`).
+    pub rough: RoughConfig,
 }
 
 impl Default for Config {
@@ -975,6 +1061,7 @@ impl Default for Config {
             self_righting: SelfRightingConfig::default(),
             stand_up: StandUpConfig::default(),
             selector: SelectorConfig::default(),
+            rough: RoughConfig::default(),
         }
     }
 }
@@ -990,6 +1077,13 @@ impl Config {
         };
         match task {
             TaskKind::Locomotion => {}
+            TaskKind::LocomotionRough => {
+                // legged_gym's rough-terrain recipe on the CPU: the tiled field with its
+                // curriculum, domain randomisation, and the flat task's networks and PPO
+                // settings; about 60 minutes on 2 threads.
+                c.terrain = TerrainConfig::Field(Default::default());
+                c.train.max_iterations = 1500;
+            }
             TaskKind::BehaviorSelector => {
                 // Episodes long enough to right, stand and walk on (recovery is judged at 5 s),
                 // with the whole-robot contacts of the falls (self-collision on, the
@@ -1321,6 +1415,9 @@ impl Config {
                     ),
                 ));
             }
+        }
+        if self.task == TaskKind::LocomotionRough {
+            crate::rough::check(self).map_err(|e| bad(e.field, e.detail))?;
         }
         self.train
             .ppo

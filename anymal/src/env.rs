@@ -59,7 +59,7 @@ pub fn robot_seed(seed: u64, index: usize) -> u64 {
 }
 
 /// The `format` of a saved environment state.
-const STATE_FORMAT: &str = "anymal-env-2";
+const STATE_FORMAT: &str = "anymal-env-3";
 
 /// A saved environment (postcard, which keeps every value's bits).
 #[derive(serde::Serialize, serde::Deserialize)]
@@ -96,6 +96,7 @@ struct SavedRobot {
     truncate_at: Option<u64>,
     falls: crate::recovery::FallPool,
     selector: Option<Box<crate::selector::SelectorMemory>>,
+    terrain: crate::rough::TerrainMemory,
 }
 
 impl SavedRobot {
@@ -117,6 +118,7 @@ impl SavedRobot {
             truncate_at: r.truncate_at,
             falls: r.falls,
             selector: r.selector.clone(),
+            terrain: r.terrain,
         }
     }
 
@@ -139,6 +141,7 @@ impl SavedRobot {
         r.truncate_at = self.truncate_at;
         r.falls = self.falls;
         r.selector = self.selector.clone();
+        r.terrain = self.terrain;
         Ok(())
     }
 }
@@ -204,6 +207,7 @@ impl AnymalEnv {
             shared,
             curriculum: config.curriculum.factor(0),
             training_iteration: None,
+            training: noisy,
             config,
         };
         let episode_steps = ctx.episode_steps();

@@ -418,7 +418,7 @@ pub fn success_config(config: &Config, task: TaskKind) -> Option<&SuccessConfig>
     match task {
         TaskKind::SelfRighting => Some(&config.self_righting.success),
         TaskKind::StandUp => Some(&config.stand_up.success),
-        TaskKind::Locomotion | TaskKind::BehaviorSelector => None,
+        TaskKind::Locomotion | TaskKind::BehaviorSelector | TaskKind::LocomotionRough => None,
     }
 }
 
@@ -557,4 +557,132 @@ impl Evaluator {
             None => report,
         }
     }
+}
+
+/// One cell of the rough-terrain evaluation: a field of one tile kind at one difficulty.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TerrainCell {
+    /// Tile kind (`flat`, `smooth_slope`, `rough_slope`, `stairs_up`, `stairs_down`,
+    /// `obstacles`).
+    pub kind: String,
+    /// Difficulty in `[0, 1]` (0 for flat ground).
+    pub difficulty: f64,
+    /// What the difficulty means for this kind (`step 0.10 m`, `slope 0.30 rad`, ...).
+    pub parameter: String,
+    /// The evaluation of the cell.
+    pub report: EvalReport,
+}
+
+/// The cells of `anymal eval` for the rough-terrain task: flat ground, every tile kind at the
+/// difficulties 0, 0.25, 0.5, 0.75 and 1, and the acceptance cells (0.10 m stairs up and
+/// down, a 0.3 rad slope, 0.10 m rough ground, which the rough slope at difficulty 0 is).
+pub fn terrain_cells() -> Vec<(crate::terrain::TileKind, f64)> {
+    use crate::terrain::{FieldConfig, TileKind};
+    let mut cells = Vec::new();
+    let field = FieldConfig::default();
+    let d10 = field
+        .difficulty_for_step(0.10)
+        .expect("0.10 m is within the default step heights");
+    let d03 = field
+        .difficulty_for_slope(0.3)
+        .expect("0.3 rad is within the default slopes");
+    for kind in TileKind::ALL {
+        let mut ds = vec![0.0, 0.25, 0.5, 0.75, 1.0];
+        match kind {
+            TileKind::StairsUp | TileKind::StairsDown => ds.push(d10),
+            TileKind::SmoothSlope => ds.push(d03),
+            _ => {}
+        }
+        ds.sort_by(f64::total_cmp);
+        ds.dedup_by(|a, b| (*a - *b).abs() < 1e-9);
+        cells.extend(ds.into_iter().map(|d| (kind, d)));
+    }
+    cells
+}
+
+/// Evaluates `actor` on flat ground and on each cell of [`terrain_cells`]: `episodes`
+/// episodes per cell, `batch` robots at a time, `progress` called after each cell.
+pub fn terrain_table(
+    config: &Config,
+    task: Arc<dyn Task>,
+    actor: &mut dyn Actor,
+    episodes: usize,
+    batch: usize,
+    seed: u64,
+    progress: &mut dyn FnMut(&TerrainCell),
+) -> Result<Vec<TerrainCell>, EnvError> {
+    use crate::terrain::{FieldConfig, TerrainConfig};
+    let mut out = Vec::new();
+    let mut run = |terrain: TerrainConfig,
+                   kind: String,
+                   difficulty: f64,
+                   parameter: String|
+     -> Result<(), EnvError> {
+        let mut c = config.clone();
+        c.terrain = terrain;
+        let mut ev = Evaluator::new(&c, task.clone(), batch)?;
+        let report = ev.run(actor, episodes, seed, None);
+        let cell = TerrainCell {
+            kind,
+            difficulty,
+            parameter,
+            report,
+        };
+        progress(&cell);
+        out.push(cell);
+        Ok(())
+    };
+    run(TerrainConfig::Flat, "flat".into(), 0.0, "-".into())?;
+    for (kind, d) in terrain_cells() {
+        let field = FieldConfig::single(kind, d);
+        let parameter = cell_parameter(&field, kind, d);
+        run(
+            TerrainConfig::Field(field),
+            kind.name().into(),
+            d,
+            parameter,
+        )?;
+    }
+    Ok(out)
+}
+
+/// What difficulty `d` means on a tile of `kind` of `field`: the slope, step or obstacle
+/// height.
+fn cell_parameter(field: &crate::terrain::FieldConfig, kind: crate::terrain::TileKind, d: f64) -> String {
+    use crate::terrain::TileKind;
+    let lerp = |r: [f64; 2]| r[0] + d * (r[1] - r[0]);
+    match kind {
+        TileKind::SmoothSlope => format!("slope {:.2} rad", d * field.max_slope),
+        TileKind::RoughSlope => format!(
+            "slope {:.2}, ±{:.2} m",
+            d * field.max_slope,
+            0.5 * field.rough_amplitude
+        ),
+        TileKind::StairsUp | TileKind::StairsDown => {
+            format!("step {:.3} m", lerp(field.step_height))
+        }
+        TileKind::Obstacles => format!("blocks ±{:.3} m", lerp(field.obstacle_height)),
+    }
+}
+
+/// The terrain table as text: one line per cell with falls and tracking errors.
+pub fn terrain_table_text(cells: &[TerrainCell]) -> String {
+    let mut s = format!(
+        "{:<13} {:>10} {:<16} {:>7} {:>9} {:>9} {:>9}\n",
+        "terrain", "difficulty", "parameter", "falls", "vx err", "vy err", "yaw err"
+    );
+    for c in cells {
+        let r = &c.report;
+        s.push_str(&format!(
+            "{:<13} {:>10.3} {:<16} {:>6.1}% {:>9.3} {:>9.3} {:>9.3}\n",
+            c.kind,
+            c.difficulty,
+            c.parameter,
+            100.0 * r.fall_rate,
+            r.vx_error,
+            r.vy_error,
+            r.yaw_rate_error
+        ));
+    }
+    s
 }

@@ -180,7 +180,7 @@ pub fn observation_layout(kind: TaskKind) -> Option<Vec<ObsBlock>> {
             .into_iter()
             .filter(|q| *q != BaseLinearVelocity)
             .collect(),
-        TaskKind::BehaviorSelector => return None,
+        TaskKind::BehaviorSelector | TaskKind::LocomotionRough => return None,
     };
     let mut start = 0;
     Some(

@@ -17,6 +17,7 @@ pub mod record;
 pub mod recovery;
 pub mod resources;
 pub mod robot;
+pub mod rough;
 pub mod scenarios;
 pub mod schema;
 pub mod selector;

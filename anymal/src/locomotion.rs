@@ -158,6 +158,34 @@ pub fn regularization(ctx: &TaskCtx, r: &RobotState, terms: &mut Terms) -> f64 {
     sum
 }
 
+/// Starts a locomotion episode: the nominal stance with the configured joint and velocity
+/// noise, a random heading, the feet just above the ground at the base position `place(r)`
+/// (called after the joints, heading and velocity are drawn), and a sampled command.
+pub fn reset_standing(
+    ctx: &TaskCtx,
+    r: &mut RobotState,
+    place: impl FnOnce(&mut RobotState) -> [f64; 2],
+) -> Result<(), SimError> {
+    let e = &ctx.config.env;
+    let mut joints = NOMINAL_JOINTS;
+    for j in joints.iter_mut() {
+        *j += r.noise(e.reset_joint_noise);
+    }
+    let yaw = r
+        .rng
+        .random_range(-std::f64::consts::PI..std::f64::consts::PI);
+    let mut vel = [0.0; 6];
+    for x in vel.iter_mut() {
+        *x = r.noise(e.reset_velocity_noise);
+    }
+    let xy = place(r);
+    place_on_ground(&ctx.shared, &mut r.sim, xy, yaw, &joints, vel, 0.005)?;
+    r.command = sample_command(&ctx.config, &mut r.rng);
+    r.command_timer = (ctx.config.commands.resample_s / ctx.dt()).round() as u64;
+    r.start_episode();
+    Ok(())
+}
+
 /// A step's reward before the termination cost, clipped at zero if `only_positive`.
 pub fn clip_step_reward(only_positive: bool, step: f64) -> f64 {
     if only_positive {
@@ -185,29 +213,15 @@ impl Task for Locomotion {
     }
 
     fn reset(&self, ctx: &TaskCtx, r: &mut RobotState) -> Result<(), SimError> {
-        let e = &ctx.config.env;
-        let mut joints = NOMINAL_JOINTS;
-        for j in joints.iter_mut() {
-            *j += r.noise(e.reset_joint_noise);
-        }
-        let yaw = r
-            .rng
-            .random_range(-std::f64::consts::PI..std::f64::consts::PI);
-        let mut vel = [0.0; 6];
-        for x in vel.iter_mut() {
-            *x = r.noise(e.reset_velocity_noise);
-        }
-        // Spread the robots over the terrain so they do not all stand on the same spot.
-        let xy = if matches!(ctx.shared.terrain.as_ref(), crate::terrain::Terrain::Flat) {
-            [0.0, 0.0]
-        } else {
-            [r.rng.random_range(-5.0..5.0), r.rng.random_range(-5.0..5.0)]
-        };
-        place_on_ground(&ctx.shared, &mut r.sim, xy, yaw, &joints, vel, 0.005)?;
-        r.command = sample_command(&ctx.config, &mut r.rng);
-        r.command_timer = (ctx.config.commands.resample_s / ctx.dt()).round() as u64;
-        r.start_episode();
-        Ok(())
+        let flat = matches!(ctx.shared.terrain.as_ref(), crate::terrain::Terrain::Flat);
+        reset_standing(ctx, r, |r| {
+            // Spread the robots over the terrain so they do not all stand on the same spot.
+            if flat {
+                [0.0, 0.0]
+            } else {
+                [r.rng.random_range(-5.0..5.0), r.rng.random_range(-5.0..5.0)]
+            }
+        })
     }
 
     fn observe(&self, ctx: &TaskCtx, r: &mut RobotState, noisy: bool, out: &mut [f32]) {

@@ -489,6 +489,14 @@ pub fn plot_run(run_dir: &Path, out_dir: Option<&Path>) -> Result<Vec<PathBuf>, 
             ),
         ),
         (
+            "terrain_level.png",
+            spec(
+                "terrain curriculum: mean row of the robots (rough-terrain task)",
+                "row (difficulty level)",
+                &["terrain/level"],
+            ),
+        ),
+        (
             "estimator_loss.png",
             spec(
                 "height estimator: squared error of the sampled pairs",

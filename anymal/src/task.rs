@@ -23,6 +23,9 @@ pub struct TaskCtx {
     /// `VecEnv::on_iteration`); `None` in evaluation and replays, which draw their starts from
     /// the full distribution.
     pub training_iteration: Option<u64>,
+    /// Whether this is a training environment (observation noise on); `false` in evaluation
+    /// and replays.
+    pub training: bool,
 }
 
 impl TaskCtx {
@@ -384,6 +387,9 @@ pub struct RobotState {
     /// The behaviour selector's memory of this robot (its last choice, the replay memory of
     /// its height estimator, its episode's counts); `None` for the other tasks.
     pub selector: Option<Box<crate::selector::SelectorMemory>>,
+    /// Where the robot walks on a terrain field and how far it got (the rough-terrain task's
+    /// curriculum).
+    pub terrain: crate::rough::TerrainMemory,
 }
 
 impl RobotState {
@@ -406,6 +412,7 @@ impl RobotState {
             truncate_at: None,
             falls: crate::recovery::FallPool::default(),
             selector: None,
+            terrain: crate::rough::TerrainMemory::default(),
         }
     }
 

@@ -12,6 +12,9 @@ pub enum TaskError {
     /// The behaviour selector cannot load its behaviours or estimator.
     #[error(transparent)]
     Selector(#[from] crate::selector::SelectorError),
+    /// The rough-terrain task's configuration does not fit its terrain.
+    #[error(transparent)]
+    Rough(#[from] crate::rough::RoughError),
 }
 
 /// The task of `kind` for `config`.
@@ -22,5 +25,6 @@ pub fn make(kind: TaskKind, config: &Config) -> Result<Arc<dyn Task>, TaskError>
         TaskKind::SelfRighting => Arc::new(SELF_RIGHTING),
         TaskKind::StandUp => Arc::new(STAND_UP),
         TaskKind::BehaviorSelector => Arc::new(crate::selector::Selector::new(config)?),
+        TaskKind::LocomotionRough => Arc::new(crate::rough::RoughLocomotion::new(config)?),
     })
 }

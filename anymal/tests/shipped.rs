@@ -1,6 +1,7 @@
 //! Every policy shipped in `policies/` still does its job in the current simulator, each with
 //! the configuration it was trained with (fixed seeds, noise off, the mean action):
-//! locomotion policies walk 5 s at 0.8 m/s without a fall; self-righting rights the robot from
+//! locomotion policies walk 5 s at 0.8 m/s without a fall (the rough-terrain one over 0.10 m
+//! stairs); self-righting rights the robot from
 //! a set of fixed falls; stand-up stands from fixed sitting starts; the behaviour selector
 //! (with its height estimator) recovers from fixed falls within 5 s and walks on. A change to physics,
 //! observations or actions that breaks a shipped policy fails here; when such a change is
@@ -53,6 +54,20 @@ fn every_shipped_policy_still_does_its_job() {
                 assert_eq!(r.fall_rate, 0.0, "{name} falls: {}", r.table());
                 assert!(r.vx_error < 0.25, "{name} tracks 0.8 m/s: {}", r.table());
                 assert!(r.mean_speed > 0.6, "{name} walks: {}", r.table());
+            }
+            TaskKind::LocomotionRough => {
+                // 5 s over a fixed field of 0.10 m stairs (climbing out of the pits and down
+                // into the next), 8 robots at 0.8 m/s: no fall.
+                use anymal::terrain::{FieldConfig, TerrainConfig, TileKind};
+                config.eval.episode_s = 5.0;
+                let d = FieldConfig::default().difficulty_for_step(0.10).unwrap();
+                config.terrain = TerrainConfig::Field(FieldConfig::single(TileKind::StairsUp, d));
+                let r = pool.install(|| {
+                    let mut ev = Evaluator::new(&config, task, 8).unwrap();
+                    ev.run(&mut policy, 8, 31, Some([0.8, 0.0, 0.0]))
+                });
+                assert_eq!(r.fall_rate, 0.0, "{name} falls on stairs: {}", r.table());
+                assert!(r.mean_speed > 0.4, "{name} walks on stairs: {}", r.table());
             }
             TaskKind::SelfRighting | TaskKind::StandUp | TaskKind::BehaviorSelector => {
                 let selector = s.config.task == TaskKind::BehaviorSelector;

@@ -1028,6 +1028,9 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     let config = src.config.clone();
     let (episodes, seed) = (a.episodes, a.seed);
     let start = Instant::now();
+    if config.task == TaskKind::LocomotionRough && command.is_none() {
+        return eval_terrains(&config, task, policy, episodes, batch, seed, &json);
+    }
     let report = with_pool(src.config.train.threads, move || {
         let mut ev = Evaluator::new(&config, task, batch)?;
         Ok(ev.run(&mut policy, episodes, seed, command))
@@ -1035,6 +1038,55 @@ pub fn eval(a: EvalArgs) -> Result<()> {
     print!("{}", report.table());
     println!("({:.1} s)", start.elapsed().as_secs_f64());
     anymal_write(&json, serde_json::to_string_pretty(&report)?.as_bytes())?;
+    println!("report written to {}", json.display());
+    Ok(())
+}
+
+/// `anymal eval` of the rough-terrain task: the terrain table ([`anymal::eval::terrain_table`]),
+/// `episodes` episodes per cell, printed as each cell finishes and written to `json`.
+fn eval_terrains(
+    config: &Config,
+    task: Arc<dyn Task>,
+    mut policy: Policy,
+    episodes: usize,
+    batch: usize,
+    seed: u64,
+    json: &Path,
+) -> Result<()> {
+    let start = Instant::now();
+    let config = config.clone();
+    let cells = anymal::eval::terrain_cells().len() + 1;
+    println!(
+        "{} terrain cells x {episodes} episodes of {} s (noise off, commands from the training ranges)",
+        cells, config.eval.episode_s
+    );
+    let table = with_pool(config.train.threads, move || {
+        let mut done = 0;
+        let mut progress = |c: &anymal::eval::TerrainCell| {
+            done += 1;
+            println!(
+                "[{done}/{cells}] {} {:.3} ({}): falls {:.1} %, vx error {:.3} m/s ({:.0} s)",
+                c.kind,
+                c.difficulty,
+                c.parameter,
+                100.0 * c.report.fall_rate,
+                c.report.vx_error,
+                start.elapsed().as_secs_f64()
+            );
+        };
+        Ok(anymal::eval::terrain_table(
+            &config,
+            task,
+            &mut policy,
+            episodes,
+            batch,
+            seed,
+            &mut progress,
+        )?)
+    })?;
+    print!("{}", anymal::eval::terrain_table_text(&table));
+    println!("({:.1} s)", start.elapsed().as_secs_f64());
+    anymal_write(json, serde_json::to_string_pretty(&table)?.as_bytes())?;
     println!("report written to {}", json.display());
     Ok(())
 }

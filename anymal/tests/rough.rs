@@ -1,0 +1,171 @@
+//! The rough-terrain locomotion task (`locomotion-rough`): its observation (the locomotion
+//! state and the height scan), the terrain curriculum's placement, promotion and demotion,
+//! episodes ending at their time limit, and its configuration errors.
+
+use anymal::config::{Config, TaskKind};
+use anymal::env::AnymalEnv;
+use anymal::locomotion::Locomotion;
+use anymal::rough::{RoughLocomotion, LOCOMOTION_DIM};
+use anymal::task::Task;
+use anymal::terrain::{FieldConfig, TerrainConfig};
+use rl::env::{StepBuffers, VecEnv};
+use std::sync::Arc;
+
+/// The task's defaults on a small field (4 x 4 tiles), `n` robots.
+fn config(n: usize) -> Config {
+    let mut c = Config::for_task(TaskKind::LocomotionRough);
+    c.env.num_envs = n;
+    c.train.threads = 1;
+    c.terrain = TerrainConfig::Field(FieldConfig {
+        rows: 4,
+        cols: 4,
+        ..FieldConfig::default()
+    });
+    c
+}
+
+fn env(c: &Config, training: bool) -> (AnymalEnv, Arc<RoughLocomotion>) {
+    let task = Arc::new(RoughLocomotion::new(c).unwrap());
+    (
+        AnymalEnv::new(c.clone(), task.clone(), training).unwrap(),
+        task,
+    )
+}
+
+#[test]
+fn the_observation_is_the_locomotion_state_and_the_height_scan() {
+    let c = config(3);
+    let (mut e, task) = env(&c, false);
+    let dim = task.obs_dim();
+    assert_eq!(dim, LOCOMOTION_DIM + 17 * 11);
+    assert_eq!(e.obs_dim(), dim);
+    let mut obs = vec![0.0; 3 * dim];
+    e.reset(4, &mut obs);
+    for i in 0..3 {
+        let o = &obs[i * dim..(i + 1) * dim];
+        // The locomotion part, as the flat task writes it for the same robot (noise off).
+        let mut want = vec![0.0; LOCOMOTION_DIM];
+        let mut r = e.robots()[i].clone();
+        Locomotion.observe(e.ctx(), &mut r, false, &mut want);
+        assert_eq!(&o[..LOCOMOTION_DIM], &want[..], "robot {i}");
+        // The scan: base height over the ground at each point of the heading-frame grid.
+        let r = &e.robots()[i];
+        let kin = r.sim.kin;
+        let terrain = &e.ctx().shared.terrain;
+        for p in 0..task.scan().len() {
+            let [x, y] = task
+                .scan()
+                .world_point(p, [kin.base_pos[0], kin.base_pos[1]], kin.yaw);
+            let want = (kin.base_pos[2] - terrain.height(x, y) - 0.5).clamp(-1.0, 1.0);
+            let got = o[LOCOMOTION_DIM + p] as f64;
+            assert!((got - want).abs() < 1e-5, "robot {i} point {p}: {got} vs {want}");
+        }
+        // Standing on the ground, the point under the base reads about the stance height.
+        let centre = o[LOCOMOTION_DIM + 8 * 11 + 5] as f64 + 0.5;
+        assert!((0.4..0.75).contains(&centre), "robot {i}: {centre}");
+    }
+}
+
+#[test]
+fn robots_start_on_their_tiles_and_the_curriculum_moves_them() {
+    let c = config(16);
+    let (mut e, _) = env(&c, true);
+    let mut obs = vec![0.0; 16 * e.obs_dim()];
+    e.reset(9, &mut obs);
+    let layout = e.ctx().shared.terrain.field_layout().unwrap().clone();
+    let spread = c.rough.levels.spawn_spread;
+    for r in e.robots() {
+        let m = r.terrain;
+        assert!(m.placed && m.level <= c.rough.levels.initial_max_level.min(3));
+        let centre = layout.tile_center(m.level, m.col);
+        let p = r.sim.kin.base_pos;
+        assert!(
+            (p[0] - centre[0]).abs() <= spread + 1e-9 && (p[1] - centre[1]).abs() <= spread + 1e-9,
+            "{p:?} on tile ({}, {}) at {centre:?}",
+            m.level,
+            m.col
+        );
+        assert_eq!(layout.tile_at(p[0], p[1]), Some((m.level, m.col)));
+    }
+    // Robot 0 walked 5 m (more than half a tile of 8 m): one row up, same column. Robot 1
+    // was asked for 10 m and stayed: one row down (or stays on row 0).
+    let (l0, c0) = (e.robots()[0].terrain.level, e.robots()[0].terrain.col);
+    let (l1, c1) = (e.robots()[1].terrain.level, e.robots()[1].terrain.col);
+    {
+        let r = &mut e.robots_mut()[0];
+        let mut q = r.sim.q.clone();
+        q[0] += 3.0;
+        q[1] += 4.0;
+        let v = r.sim.v.clone();
+        e.set_robot_state(0, &q, &v).unwrap();
+    }
+    e.robots_mut()[1].terrain.commanded = 10.0;
+    e.reset_robot(0).unwrap();
+    e.reset_robot(1).unwrap();
+    let m0 = e.robots()[0].terrain;
+    let m1 = e.robots()[1].terrain;
+    assert_eq!(m0.col, c0);
+    assert_eq!(m1.col, c1);
+    if l0 + 1 < layout.rows {
+        assert_eq!(m0.level, l0 + 1);
+    }
+    assert_eq!(m1.level, l1.saturating_sub(1));
+}
+
+#[test]
+fn the_commanded_distance_is_integrated_and_episodes_end_at_the_time_limit() {
+    let mut c = config(2);
+    c.env.episode_s = 1.0;
+    c.commands.zero_fraction = 0.0;
+    let (mut e, _) = env(&c, true);
+    let (n, dim) = (2, e.obs_dim());
+    let mut obs = vec![0.0; n * dim];
+    let mut fo = vec![0.0; n * dim];
+    let (mut rw, mut te, mut tr) = (vec![0.0; n], vec![false; n], vec![false; n]);
+    e.reset(3, &mut obs);
+    let steps = e.episode_steps();
+    let cmd = e.robots()[0].command;
+    // Hold the nominal stance (zero actions): no fall within a second.
+    let actions = vec![0.0f32; n * 12];
+    for k in 1..=steps {
+        e.step(
+            &actions,
+            StepBuffers {
+                obs: &mut obs,
+                rewards: &mut rw,
+                terminated: &mut te,
+                truncated: &mut tr,
+                final_obs: &mut fo,
+            },
+        );
+        assert!(!te.iter().any(|t| *t), "no fall at step {k}");
+        if k < steps {
+            assert!(!tr.iter().any(|t| *t), "no truncation before step {steps} ({k})");
+            let want = cmd[0].hypot(cmd[1]) * k as f64 * e.ctx().dt();
+            let got = e.robots()[0].terrain.commanded;
+            assert!((got - want).abs() < 1e-9, "step {k}: {got} vs {want}");
+        }
+    }
+    assert!(tr.iter().all(|t| *t), "every episode ends at its time limit");
+    assert_eq!(e.robots()[0].terrain.commanded, 0.0, "a new episode starts");
+}
+
+#[test]
+fn configuration_errors_name_the_field() {
+    let mut c = Config::for_task(TaskKind::LocomotionRough);
+    c.validate("defaults").unwrap();
+    c.terrain = TerrainConfig::Flat;
+    let e = c.validate("test").unwrap_err().to_string();
+    assert!(e.contains("terrain.kind") && e.contains("field"), "{e}");
+    let mut c = Config::for_task(TaskKind::LocomotionRough);
+    c.terrain = TerrainConfig::Field(FieldConfig {
+        rows: 1,
+        cols: 1,
+        border: 0.5,
+        ..FieldConfig::default()
+    });
+    c.rough.scan.x = [-5.0, 5.0];
+    let e = c.validate("test").unwrap_err().to_string();
+    assert!(e.contains("rough.scan.x") && e.contains("larger"), "{e}");
+    assert!(RoughLocomotion::new(&c).is_err());
+}
