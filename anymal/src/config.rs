@@ -785,6 +785,47 @@ impl Default for PushConfig {
     }
 }
 
+/// Domain randomisation of the locomotion task (off by default; legged_gym's ANYmal C
+/// ranges). When `enabled`, each episode of a robot draws, at its reset and after every other
+/// draw of the reset, a ground friction coefficient uniform in `friction` (it replaces the
+/// terrain's for all of that robot's ground contacts) and a mass uniform in `added_mass` added
+/// to its base (centre of mass kept, rotational inertia scaled with the mass); and every
+/// `push_interval_s` of the robot's simulated time (counted across episodes) a push sets the
+/// base's horizontal velocity (world x and y, each independently) to a value uniform in
+/// `±push_velocity`, keeping its vertical and angular velocity and the joint velocities.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, schemars::JsonSchema)]
+#[serde(default, deny_unknown_fields)]
+pub struct RandomizationConfig {
+    /// Randomise friction, base mass and push the robots (locomotion task).
+    pub enabled: bool,
+    /// Range of the ground friction coefficient, drawn per episode.
+    #[schemars(extend("range" = "(0, 10]", "ordered" = true))]
+    pub friction: [f64; 2],
+    /// Range of the mass added to the base, drawn per episode (kg; negative removes mass, the
+    /// base must keep a positive mass).
+    #[schemars(extend("range" = "[-1000, 1000]", "unit" = "kg", "ordered" = true))]
+    pub added_mass: [f64; 2],
+    /// Time between pushes of a robot (s of its simulated time, counted across episodes).
+    #[schemars(extend("range" = "(0, 3600]", "unit" = "s"))]
+    pub push_interval_s: f64,
+    /// A push sets the base's world x and y velocities each to a value uniform in
+    /// `±push_velocity` (m/s; 0: they are set to zero).
+    #[schemars(extend("range" = "[0, 20]", "unit" = "m/s"))]
+    pub push_velocity: f64,
+}
+
+impl Default for RandomizationConfig {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            friction: [0.5, 1.25],
+            added_mass: [-5.0, 5.0],
+            push_interval_s: 15.0,
+            push_velocity: 1.0,
+        }
+    }
+}
+
 /// The selector's costs (per second, the seed's Table 2 formulas; none says which behaviour
 /// to choose): linear and yaw-rate tracking rewards, the height cost `c_h`, the orientation
 /// cost `c_o` and the torque cost.
@@ -919,6 +960,8 @@ pub struct Config {
     pub curriculum: CurriculumConfig,
     /// Observation noise.
     pub noise: NoiseConfig,
+    /// Domain randomisation (friction, added base mass, pushes) of the locomotion task.
+    pub randomization: RandomizationConfig,
     /// The terrain.
     pub terrain: TerrainConfig,
     /// The joint drives (default: the ANYdrive v3 network, `model = "anydrive-lstm"`). The
@@ -965,6 +1008,7 @@ impl Default for Config {
             rewards: RewardConfig::default(),
             curriculum: CurriculumConfig::default(),
             noise: NoiseConfig::default(),
+            randomization: RandomizationConfig::default(),
             terrain: TerrainConfig::default(),
             // ANYmal C's drives as the data-driven ANYdrive v3 network models them (the seed's
             // and legged_gym's choice); the locomotion policy trained with it meets the
@@ -1321,6 +1365,16 @@ impl Config {
                     ),
                 ));
             }
+        }
+        let base = crate::robot::base_mass();
+        let [lo, hi] = self.randomization.added_mass;
+        if lo <= -base {
+            return Err(bad(
+                "randomization.added_mass",
+                format!(
+                    "expected -{base} < lo <= hi (the base of {base} kg keeps a positive mass), got [{lo}, {hi}]"
+                ),
+            ));
         }
         self.train
             .ppo

@@ -7,7 +7,7 @@
 //! next (each robot's simulation, drive and contact warm start, random generator, command and
 //! timer, observation histories, gait, episode counters and metrics; the curriculum, the
 //! training iteration, the episode length and the counters; self-righting's pool of settled
-//! falls; the behaviour selector's memories and its height estimator, [`Task::save_state`]), so a resumed training run
+//! falls; the domain randomisation's drawn values and push timer; the behaviour selector's memories and its height estimator, [`Task::save_state`]), so a resumed training run
 //! continues bit-identically to an uninterrupted one.
 //! Robustness: a robot whose simulation fails (a non-finite state) is reset and counted
 //! (`sim/non_finite_resets`), and its step is reported as terminated; the run goes on.
@@ -59,7 +59,7 @@ pub fn robot_seed(seed: u64, index: usize) -> u64 {
 }
 
 /// The `format` of a saved environment state.
-const STATE_FORMAT: &str = "anymal-env-2";
+const STATE_FORMAT: &str = "anymal-env-3";
 
 /// A saved environment (postcard, which keeps every value's bits).
 #[derive(serde::Serialize, serde::Deserialize)]
@@ -96,6 +96,7 @@ struct SavedRobot {
     truncate_at: Option<u64>,
     falls: crate::recovery::FallPool,
     selector: Option<Box<crate::selector::SelectorMemory>>,
+    domain: crate::randomization::DomainState,
 }
 
 impl SavedRobot {
@@ -117,6 +118,7 @@ impl SavedRobot {
             truncate_at: r.truncate_at,
             falls: r.falls,
             selector: r.selector.clone(),
+            domain: r.domain,
         }
     }
 
@@ -139,6 +141,10 @@ impl SavedRobot {
         r.truncate_at = self.truncate_at;
         r.falls = self.falls;
         r.selector = self.selector.clone();
+        r.domain = self.domain;
+        // The friction and mass are settings of the simulation, not part of its state.
+        crate::randomization::apply_domain(shared, &mut r.sim, &r.domain)
+            .map_err(|e| e.to_string())?;
         Ok(())
     }
 }
@@ -238,6 +244,12 @@ impl AnymalEnv {
         &mut self.robots
     }
 
+    /// The task context and the robots at once (to call functions taking both, such as
+    /// [`crate::randomization::apply_at_reset`] or [`RobotSim::set_added_base_mass`]).
+    pub fn ctx_and_robots_mut(&mut self) -> (&TaskCtx, &mut [RobotState]) {
+        (&self.ctx, &mut self.robots)
+    }
+
     /// Sets the curriculum factor directly.
     pub fn set_curriculum(&mut self, factor: f64) {
         self.ctx.curriculum = factor;
@@ -312,6 +324,8 @@ impl AnymalEnv {
                 r.sim.actuator.reseed(seed, (i % period) as u64);
                 r.term_sums.clear();
                 r.last_episode = None;
+                // A seeded reset starts the push timer afresh (the drawn values follow).
+                r.domain.steps_since_push = 0;
                 if task.reset(ctx, r).is_err() {
                     *nf += 1;
                     let _ = task.reset(ctx, r);

@@ -13,6 +13,7 @@ pub mod eval;
 pub mod export;
 pub mod locomotion;
 pub mod plot;
+pub mod randomization;
 pub mod record;
 pub mod recovery;
 pub mod resources;

@@ -206,6 +206,8 @@ impl Task for Locomotion {
         place_on_ground(&ctx.shared, &mut r.sim, xy, yaw, &joints, vel, 0.005)?;
         r.command = sample_command(&ctx.config, &mut r.rng);
         r.command_timer = (ctx.config.commands.resample_s / ctx.dt()).round() as u64;
+        // After every other draw: a disabled randomisation changes nothing.
+        crate::randomization::apply_at_reset(ctx, r)?;
         r.start_episode();
         Ok(())
     }
@@ -312,13 +314,16 @@ impl Task for Locomotion {
     }
 
     /// Judges the step ([`judge`]), then updates the gait memory (after the reward, which
-    /// reads the swing duration) and the command (after the metrics, which read it).
+    /// reads the swing duration) and the command (after the metrics, which read it), then
+    /// pushes the robot when the randomisation's push interval has elapsed
+    /// ([`crate::randomization::maybe_push`]).
     fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
         let outcome = judge(self, ctx, r);
         let dt = ctx.dt();
         let contact = r.sim.summary.foot_contact;
         r.gait.update(&contact, dt);
         r.tick_command(&ctx.config, dt);
+        crate::randomization::maybe_push(ctx, r);
         outcome
     }
 

@@ -79,7 +79,22 @@ pub struct Robot {
     pub foot_radius: f64,
 }
 
+/// Mass of the base body of the embedded ANYmal C (kg; the trunk with the parts rigidly
+/// attached to it), what `randomization.added_mass` may not take away.
+pub fn base_mass() -> f64 {
+    static MASS: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+    *MASS.get_or_init(|| {
+        let r = Robot::anymal_c();
+        r.model.inertias()[r.base_joint()].mass
+    })
+}
+
 impl Robot {
+    /// Joint id of the floating base (the free-flyer joint, owner of velocity index 0).
+    pub fn base_joint(&self) -> JointId {
+        self.model.dof_joint(0)
+    }
+
     /// The ANYmal C of this project, from the embedded description.
     pub fn anymal_c() -> Self {
         let model = Model::from_urdf_str(ANYMAL_C_URDF, BaseJoint::FreeFlyer)

@@ -20,6 +20,15 @@ pub enum SimError {
     /// The actuator model refused its inputs.
     #[error("actuator step failed: {0}")]
     Actuator(#[from] actuator::ActuatorError),
+    /// A domain-randomisation value cannot be applied (non-finite, or a base mass that would
+    /// not stay positive).
+    #[error("{what}: {detail}")]
+    Randomization {
+        /// Which value (e.g. "added base mass").
+        what: &'static str,
+        /// What was expected and what was given.
+        detail: String,
+    },
 }
 
 /// What the robots of one environment share (immutable after construction).
@@ -376,6 +385,60 @@ impl RobotSim {
         self.summary = s;
         self.update_kinematics(shared);
         Ok(())
+    }
+
+    /// Adds `kg` to the mass of the floating base of this robot only (negative: removes it);
+    /// 0 restores the shared model's base inertia exactly.
+    ///
+    /// The base keeps its centre of mass; its rotational inertia about it is scaled by
+    /// `(m + kg) / m` (the added mass spread like the base's own). The first call with a
+    /// non-zero `kg` gives this robot's world its own copy of [`SimShared::model`] (it
+    /// allocates, once); later calls write into that copy and do not allocate. Only the
+    /// dynamics of the world see the change (its mass matrix, gravity and contact forces); the
+    /// kinematics ([`Self::kin`]) do not depend on masses. Errors: a non-finite `kg`, or a
+    /// base mass `m + kg` that would not be positive; the model is then unchanged.
+    pub fn set_added_base_mass(&mut self, shared: &SimShared, kg: f64) -> Result<(), SimError> {
+        let base = shared.robot.base_joint();
+        let original = shared.model.inertias()[base];
+        let m = original.mass + kg;
+        if !(kg.is_finite() && m > 0.0) {
+            return Err(SimError::Randomization {
+                what: "added base mass",
+                detail: format!(
+                    "expected a finite mass above -{} kg (the base's), got {kg}",
+                    original.mass
+                ),
+            });
+        }
+        if kg == 0.0 && !self.world.owns_model() {
+            // Still the shared model: nothing to restore.
+            return Ok(());
+        }
+        let inertia = if kg == 0.0 {
+            original
+        } else {
+            dynamics::Inertia::new(m, original.com, original.inertia * (m / original.mass))
+        };
+        self.world
+            .model_mut()
+            .set_body_inertia(base, inertia)
+            .map_err(|e| SimError::Randomization {
+                what: "added base mass",
+                detail: e.to_string(),
+            })
+    }
+
+    /// The mass currently added to this robot's base (kg; 0 with the shared model).
+    pub fn added_base_mass(&self, shared: &SimShared) -> f64 {
+        let base = shared.robot.base_joint();
+        self.world.model().inertias()[base].mass - shared.model.inertias()[base].mass
+    }
+
+    /// Sets the friction coefficient of this robot's ground contacts (`Some`), in place of the
+    /// terrain's [`SimShared::ground`] one, or restores the terrain's (`None`); see
+    /// [`World::set_ground_friction`]. A setting, not part of [`SimState`].
+    pub fn set_ground_friction(&mut self, mu: Option<f64>) -> Result<(), SimError> {
+        Ok(self.world.set_ground_friction(mu)?)
     }
 
     /// Recomputes [`Self::kin`] from the current state.

@@ -384,6 +384,9 @@ pub struct RobotState {
     /// The behaviour selector's memory of this robot (its last choice, the replay memory of
     /// its height estimator, its episode's counts); `None` for the other tasks.
     pub selector: Option<Box<crate::selector::SelectorMemory>>,
+    /// Domain randomisation of this robot: the episode's friction and added base mass, the
+    /// push timer ([`crate::randomization`]; untouched when `randomization.enabled` is off).
+    pub domain: crate::randomization::DomainState,
 }
 
 impl RobotState {
@@ -406,6 +409,7 @@ impl RobotState {
             truncate_at: None,
             falls: crate::recovery::FallPool::default(),
             selector: None,
+            domain: crate::randomization::DomainState::default(),
         }
     }
 

@@ -1,4 +1,6 @@
-//! The environment's step allocates nothing once it is built (counting global allocator).
+//! The environment's step allocates nothing once it is built (counting global allocator),
+//! also with domain randomisation on (friction and added mass drawn at every reset, pushes
+//! every few control steps).
 
 use anymal::config::Config;
 use anymal::env::AnymalEnv;
@@ -20,12 +22,20 @@ fn stepping_the_environment_allocates_nothing() {
         .num_threads(2)
         .build()
         .unwrap();
-    pool.install(run);
+    // One test for both configurations: the allocation counter is global, and tests of one
+    // binary run in parallel.
+    pool.install(|| run(Config::default()));
+    let mut c = Config::default();
+    c.randomization.enabled = true;
+    c.randomization.push_interval_s = 0.1;
+    let pushes = pool.install(|| run(c));
+    assert!(pushes > 100, "pushes happened while counting ({pushes})");
 }
 
-fn run() {
+/// Steps an environment of `c` and checks that the counted steps allocate nothing; returns the
+/// pushes the robots received.
+fn run(mut c: Config) -> u64 {
     let n = 8;
-    let mut c = Config::default();
     c.env.num_envs = n;
     // Short episodes so that resets (terminations and truncations) happen while counting.
     c.env.episode_s = 0.3;
@@ -60,5 +70,6 @@ fn run() {
     }
     let allocations = total_allocations() - counted_from;
     assert!(resets > 20, "resets happened while counting ({resets})");
-    assert_eq!(allocations, 0, "allocations during 350 environment steps");
+    assert_eq!(allocations, 0, "allocations during 300 environment steps");
+    env.robots().iter().map(|r| r.domain.pushes).sum()
 }

@@ -269,12 +269,19 @@ fn the_behaviour_selector_resumes_bit_identically() {
 
 /// The saved environment state restores every robot exactly: a fresh environment loaded
 /// with it steps bit-identically to the original (locomotion on the LSTM drive, with
-/// staggered episodes and resets along the way); without the load it does not. States of
+/// staggered episodes and resets along the way; and with domain randomisation, whose drawn
+/// friction, added mass and push timer are restored); without the load it does not. States of
 /// another task or robot count are refused.
 #[test]
 fn the_environment_state_restores_bit_identically() {
-    for task in [TaskKind::Locomotion, TaskKind::SelfRighting] {
+    for (task, randomized) in [
+        (TaskKind::Locomotion, false),
+        (TaskKind::SelfRighting, false),
+        (TaskKind::Locomotion, true),
+    ] {
         let mut config = Config::for_task(task);
+        config.randomization.enabled = randomized;
+        config.randomization.push_interval_s = 0.07;
         config.env.num_envs = 3;
         config.env.episode_s = 0.3;
         let make = |c: &Config| {

@@ -285,6 +285,9 @@ pub struct World {
     steps: u64,
     /// `idx_v` of the free-flyer joints.
     free_flyers: Vec<usize>,
+    /// Friction coefficient of every ground contact instead of the ground's own
+    /// ([`World::set_ground_friction`]).
+    ground_friction: Option<f64>,
 }
 
 impl Clone for World {
@@ -313,6 +316,7 @@ impl Clone for World {
             report: self.report.clone(),
             steps: self.steps,
             free_flyers: self.free_flyers.clone(),
+            ground_friction: self.ground_friction,
         };
         w.restore_capacities();
         w
@@ -415,6 +419,7 @@ impl World {
             },
             steps: 0,
             free_flyers,
+            ground_friction: None,
             model,
             collision,
             ground: Arc::new(Ground::None),
@@ -480,6 +485,48 @@ impl World {
     /// The model.
     pub fn model(&self) -> &Arc<Model> {
         &self.model
+    }
+
+    /// The model, to change its inertias or gravity ([`Model::set_body_inertia`],
+    /// [`Model::set_gravity`]) for this world only: if the model is shared with other worlds
+    /// (the `Arc` of [`World::new`] is cloned), this world first takes its own copy (which
+    /// allocates, once; later calls find the copy unshared and do not allocate). Only values
+    /// may change, not the structure: every workspace was sized for the model's tree, so the
+    /// joints, frames and collision geometry must stay as they are.
+    pub fn model_mut(&mut self) -> &mut Model {
+        Arc::make_mut(&mut self.model)
+    }
+
+    /// Whether this world's model is its own (unshared) copy, i.e. [`World::model_mut`] will
+    /// not allocate.
+    pub fn owns_model(&self) -> bool {
+        Arc::strong_count(&self.model) == 1 && Arc::weak_count(&self.model) == 0
+    }
+
+    /// Overrides the friction coefficient of every ground contact (plane or height field)
+    /// with `mu` (`Some`), or restores the ground's own coefficient (`None`, the default).
+    /// Self-collision contacts keep [`CollisionModel::self_mu`]. The contacts of the step
+    /// report ([`ContactReport::contact`]) carry the coefficient used.
+    ///
+    /// A setting of the world, like its ground: it is not part of [`WorldState`], so
+    /// [`World::set_state`] keeps it and whoever restores a state sets it again. A clone
+    /// keeps it. An error (for a negative or non-finite `mu`) leaves the setting unchanged.
+    pub fn set_ground_friction(&mut self, mu: Option<f64>) -> Result<(), ContactError> {
+        if let Some(m) = mu {
+            if !(m.is_finite() && m >= 0.0) {
+                return Err(ContactError::InvalidInput {
+                    what: "ground friction".into(),
+                    detail: format!("expected a finite friction coefficient >= 0, got {m}"),
+                });
+            }
+        }
+        self.ground_friction = mu;
+        Ok(())
+    }
+
+    /// The ground-friction override ([`World::set_ground_friction`]); `None`: the ground's own.
+    pub fn ground_friction(&self) -> Option<f64> {
+        self.ground_friction
     }
 
     /// The collision model.
@@ -645,8 +692,17 @@ impl World {
     /// contacts dropped beyond the capacity.
     fn detect(&mut self) -> usize {
         self.contacts.clear();
-        self.collision
-            .detect(&self.ground, &self.data.oMi, &mut self.contacts)
+        let dropped = self
+            .collision
+            .detect(&self.ground, &self.data.oMi, &mut self.contacts);
+        if let Some(mu) = self.ground_friction {
+            for c in &mut self.contacts {
+                if c.kind == ContactKind::Ground {
+                    c.mu = mu;
+                }
+            }
+        }
+        dropped
     }
 
     /// Stage 4: the joint limits within reach this step (margin plus the distance the joint

@@ -286,6 +286,27 @@ impl Model {
     pub fn set_gravity(&mut self, g: Vector3<f64>) {
         self.gravity = g;
     }
+    /// Replaces the inertia of the body of `joint` (in the joint frame, as
+    /// [`Model::inertias`]) and updates [`Model::total_mass`] (summed in joint order, as
+    /// when the model was built, so restoring the original inertias restores it to the bit).
+    /// Nothing else depends on the inertias: a [`Data`](crate::Data) workspace stays valid,
+    /// the algorithms read the inertias at every call. Errors: `joint` is the universe (0) or
+    /// does not exist ([`ModelError::UnknownJoint`]), a non-finite value
+    /// ([`ModelError::NonFinite`]) or a negative mass ([`ModelError::NegativeMass`]); the
+    /// model is then unchanged.
+    pub fn set_body_inertia(&mut self, joint: JointId, inertia: Inertia) -> Result<(), ModelError> {
+        if joint == 0 || joint >= self.joints.len() {
+            return Err(ModelError::UnknownJoint {
+                what: "body inertia",
+                name: String::new(),
+                joint,
+            });
+        }
+        check_inertia(&self.joints[joint].name, &inertia)?;
+        self.inertias[joint] = inertia;
+        self.total_mass = self.inertias.iter().skip(1).map(|y| y.mass).sum();
+        Ok(())
+    }
     /// Lower position limits (`nq`; `-inf` where none, and for the free-flyer).
     pub fn lower_position_limit(&self) -> &DVector<f64> {
         &self.lower
@@ -389,6 +410,20 @@ fn check_finite(what: impl Fn() -> String, values: &[f64]) -> Result<(), ModelEr
                 value: v,
             });
         }
+    }
+    Ok(())
+}
+
+fn check_inertia(joint: &str, y: &Inertia) -> Result<(), ModelError> {
+    let what = || format!("inertia of the body of joint `{joint}`");
+    check_finite(what, &[y.mass])?;
+    check_finite(what, y.com.as_slice())?;
+    check_finite(what, y.inertia.as_slice())?;
+    if y.mass < 0.0 {
+        return Err(ModelError::NegativeMass {
+            joint: joint.to_string(),
+            mass: y.mass,
+        });
     }
     Ok(())
 }
@@ -530,25 +565,7 @@ impl ModelBuilder {
     }
 
     fn check_inertia(&self, joint: &str, y: &Inertia) -> Result<(), ModelError> {
-        check_finite(
-            || format!("inertia of the body of joint `{joint}`"),
-            &[y.mass],
-        )?;
-        check_finite(
-            || format!("inertia of the body of joint `{joint}`"),
-            y.com.as_slice(),
-        )?;
-        check_finite(
-            || format!("inertia of the body of joint `{joint}`"),
-            y.inertia.as_slice(),
-        )?;
-        if y.mass < 0.0 {
-            return Err(ModelError::NegativeMass {
-                joint: joint.to_string(),
-                mass: y.mass,
-            });
-        }
-        Ok(())
+        check_inertia(joint, y)
     }
 
     /// Adds a rigidly attached inertia, given in frame `placement` of `joint`, to the body of
