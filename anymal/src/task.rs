@@ -390,6 +390,9 @@ pub struct RobotState {
     /// Where the robot walks on a terrain field and how far it got (the rough-terrain task's
     /// curriculum).
     pub terrain: crate::rough::TerrainMemory,
+    /// Domain randomisation of this robot: the episode's friction and added base mass, the
+    /// push timer ([`crate::randomization`]; untouched when `randomization.enabled` is off).
+    pub domain: crate::randomization::DomainState,
 }
 
 impl RobotState {
@@ -413,6 +416,7 @@ impl RobotState {
             falls: crate::recovery::FallPool::default(),
             selector: None,
             terrain: crate::rough::TerrainMemory::default(),
+            domain: crate::randomization::DomainState::default(),
         }
     }
 
