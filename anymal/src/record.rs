@@ -158,7 +158,9 @@ pub fn record(
     }
     let ground = match shared.terrain.as_ref() {
         Terrain::Flat => viewer::Ground::Plane { height: 0.0 },
-        Terrain::Grid { n, size, heights } => {
+        Terrain::Grid {
+            n, size, heights, ..
+        } => {
             // Crop to 12 m around the start so the page stays small.
             let h = size / (*n - 1) as f64;
             let half = ((6.0 / h).ceil() as usize).min((*n - 1) / 2);

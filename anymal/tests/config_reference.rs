@@ -57,6 +57,10 @@ fn every_terrain_is_documented_with_its_fields() {
         "angle: Inclination (rad). (unit: rad; range: in [-1.5, 1.5]; required)",
         "kind = \"steps\"",
         "depth: Step depth (m). (unit: m; range: in (0, 100]; default 0.4)",
+        "kind = \"field\": A square field of tiles for a rough-terrain curriculum",
+        "rows: Rows of tiles, one per difficulty level, along +x. (range: in [1, 1000]; default 10)",
+        "proportions: Fractions of the columns given to each tile kind",
+        "difficulty: Difficulties of the first and the last row",
     ] {
         assert!(text.contains(needle), "`{needle}` in\n{text}");
     }
