@@ -161,23 +161,26 @@ pub fn record(
         Terrain::Grid {
             n, size, heights, ..
         } => {
-            // Crop to 12 m around the start so the page stays small.
+            // Crop to 12 m around the robot's start so the page stays small.
             let h = size / (*n - 1) as f64;
             let half = ((6.0 / h).ceil() as usize).min((*n - 1) / 2);
-            let c = (*n - 1) / 2;
-            let (lo, hi) = (c - half, c + half);
-            let m = hi - lo + 1;
+            let p = env.robots()[0].sim.kin.base_pos;
+            let index = |x: f64| ((x + size / 2.0) / h).round().clamp(0.0, (*n - 1) as f64) as usize;
+            let c = |x: f64| index(x).clamp(half, *n - 1 - half);
+            let (cx, cy) = (c(p[0]), c(p[1]));
+            let (xlo, ylo) = (cx - half, cy - half);
+            let m = 2 * half + 1;
             let mut hs = Vec::with_capacity(m * m);
-            for iy in lo..=hi {
-                for ix in lo..=hi {
+            for iy in ylo..ylo + m {
+                for ix in xlo..xlo + m {
                     hs.push(heights[iy * n + ix]);
                 }
             }
             viewer::Ground::HeightField {
                 nx: m,
                 ny: m,
-                x0: -size / 2.0 + lo as f64 * h,
-                y0: -size / 2.0 + lo as f64 * h,
+                x0: -size / 2.0 + xlo as f64 * h,
+                y0: -size / 2.0 + ylo as f64 * h,
                 dx: h,
                 dy: h,
                 heights: hs,

@@ -1097,6 +1097,13 @@ pub fn export(a: ExportArgs) -> Result<()> {
     if src.config.task == TaskKind::BehaviorSelector {
         return export_selector(&src, a.out, a.format);
     }
+    if src.config.task == TaskKind::LocomotionRough {
+        bail!(
+            "{}: export of a {} policy is not available: the export's observation layout does not describe the height scan yet",
+            src.policy_file.display(),
+            TaskKind::LocomotionRough.name()
+        );
+    }
     let (mut policy, task) = load_policy(&src)?;
     let onnx = a.format == ExportFormat::Onnx;
     let out = a.out.unwrap_or_else(|| {
