@@ -230,7 +230,7 @@ impl Default for FieldConfig {
     }
 }
 
-/// Tiles of obstacle blocks per m² (legged_gym's 20 per 8 m tile).
+/// Obstacle blocks per m² of tile (legged_gym's 20 per 8 m tile).
 const OBSTACLES_PER_M2: f64 = 20.0 / 64.0;
 /// Sides of the obstacle blocks (m).
 const OBSTACLE_SIDES: (f64, f64) = (0.4, 2.0);
