@@ -648,7 +648,11 @@ pub fn terrain_table(
 
 /// What difficulty `d` means on a tile of `kind` of `field`: the slope, step or obstacle
 /// height.
-fn cell_parameter(field: &crate::terrain::FieldConfig, kind: crate::terrain::TileKind, d: f64) -> String {
+fn cell_parameter(
+    field: &crate::terrain::FieldConfig,
+    kind: crate::terrain::TileKind,
+    d: f64,
+) -> String {
     use crate::terrain::TileKind;
     let lerp = |r: [f64; 2]| r[0] + d * (r[1] - r[0]);
     match kind {

@@ -165,7 +165,8 @@ pub fn record(
             let h = size / (*n - 1) as f64;
             let half = ((6.0 / h).ceil() as usize).min((*n - 1) / 2);
             let p = env.robots()[0].sim.kin.base_pos;
-            let index = |x: f64| ((x + size / 2.0) / h).round().clamp(0.0, (*n - 1) as f64) as usize;
+            let index =
+                |x: f64| ((x + size / 2.0) / h).round().clamp(0.0, (*n - 1) as f64) as usize;
             let c = |x: f64| index(x).clamp(half, *n - 1 - half);
             let (cx, cy) = (c(p[0]), c(p[1]));
             let (xlo, ylo) = (cx - half, cy - half);

@@ -329,8 +329,7 @@ impl Task for RoughLocomotion {
         if robots.is_empty() {
             return;
         }
-        let mean =
-            robots.iter().map(|r| r.terrain.level as f64).sum::<f64>() / robots.len() as f64;
+        let mean = robots.iter().map(|r| r.terrain.level as f64).sum::<f64>() / robots.len() as f64;
         out.add("terrain/level", mean);
     }
 }
@@ -378,16 +377,35 @@ mod tests {
         let scan = Scan::new(&ScanConfig::default());
         let mut out = vec![0.0f32; scan.len()];
         let mut k = 0;
-        scan.write(&terrain, [0.0, 0.0, 0.6], 0.0, |_| 0.0, false, &mut out, &mut k);
+        scan.write(
+            &terrain,
+            [0.0, 0.0, 0.6],
+            0.0,
+            |_| 0.0,
+            false,
+            &mut out,
+            &mut k,
+        );
         assert_eq!(k, scan.len());
         for (i, v) in out.iter().enumerate() {
             let [x, _] = scan.point(i);
             let want = 0.6 - x * 0.2f64.tan() - 0.5;
-            assert!((*v as f64 - want).abs() < 1e-6, "point {i}: {v} against {want}");
+            assert!(
+                (*v as f64 - want).abs() < 1e-6,
+                "point {i}: {v} against {want}"
+            );
         }
         // High above the ground every value is clipped at +clip.
         let mut k = 0;
-        scan.write(&terrain, [0.0, 0.0, 5.0], 0.3, |_| 0.0, false, &mut out, &mut k);
+        scan.write(
+            &terrain,
+            [0.0, 0.0, 5.0],
+            0.3,
+            |_| 0.0,
+            false,
+            &mut out,
+            &mut k,
+        );
         assert!(out.iter().all(|v| *v == 1.0));
         // Noise is drawn with the configured amplitude only when noisy.
         let mut asked = Vec::new();

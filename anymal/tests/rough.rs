@@ -58,7 +58,10 @@ fn the_observation_is_the_locomotion_state_and_the_height_scan() {
                 .world_point(p, [kin.base_pos[0], kin.base_pos[1]], kin.yaw);
             let want = (kin.base_pos[2] - terrain.height(x, y) - 0.5).clamp(-1.0, 1.0);
             let got = o[LOCOMOTION_DIM + p] as f64;
-            assert!((got - want).abs() < 1e-5, "robot {i} point {p}: {got} vs {want}");
+            assert!(
+                (got - want).abs() < 1e-5,
+                "robot {i} point {p}: {got} vs {want}"
+            );
         }
         // Standing on the ground, the point under the base reads about the stance height.
         let centre = o[LOCOMOTION_DIM + 8 * 11 + 5] as f64 + 0.5;
@@ -140,13 +143,19 @@ fn the_commanded_distance_is_integrated_and_episodes_end_at_the_time_limit() {
         );
         assert!(!te.iter().any(|t| *t), "no fall at step {k}");
         if k < steps {
-            assert!(!tr.iter().any(|t| *t), "no truncation before step {steps} ({k})");
+            assert!(
+                !tr.iter().any(|t| *t),
+                "no truncation before step {steps} ({k})"
+            );
             let want = cmd[0].hypot(cmd[1]) * k as f64 * e.ctx().dt();
             let got = e.robots()[0].terrain.commanded;
             assert!((got - want).abs() < 1e-9, "step {k}: {got} vs {want}");
         }
     }
-    assert!(tr.iter().all(|t| *t), "every episode ends at its time limit");
+    assert!(
+        tr.iter().all(|t| *t),
+        "every episode ends at its time limit"
+    );
     assert_eq!(e.robots()[0].terrain.commanded, 0.0, "a new episode starts");
 }
 
