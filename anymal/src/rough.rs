@@ -94,8 +94,8 @@ impl Scan {
     }
 
     /// Writes the scan of a base at `base` (world) with heading `yaw` over `terrain` into
-    /// `out[*k..]`, adding `noise()` (scaled by the configured amplitude, when `noisy`) to
-    /// each value before the clip.
+    /// `out[..self.len()]`, adding `noise(amplitude)` to each value before the clip, with the
+    /// configured amplitude when `noisy` and 0 otherwise.
     pub fn write(
         &self,
         terrain: &Terrain,
@@ -104,13 +104,13 @@ impl Scan {
         mut noise: impl FnMut(f64) -> f64,
         noisy: bool,
         out: &mut [f32],
-        k: &mut usize,
     ) {
         let amp = if noisy { self.noise } else { 0.0 };
+        let mut k = 0;
         for i in 0..self.len() {
             let [x, y] = self.world_point(i, [base[0], base[1]], yaw);
             let h = base[2] - terrain.height(x, y) - self.offset + noise(amp);
-            push(out, k, h.clamp(-self.clip, self.clip));
+            push(out, &mut k, h.clamp(-self.clip, self.clip));
         }
     }
 }
@@ -287,7 +287,6 @@ impl Task for RoughLocomotion {
 
     fn observe(&self, ctx: &TaskCtx, r: &mut RobotState, noisy: bool, out: &mut [f32]) {
         Locomotion.observe(ctx, r, noisy, &mut out[..LOCOMOTION_DIM]);
-        let mut k = LOCOMOTION_DIM;
         let on = noisy && ctx.config.noise.enabled;
         let kin = r.sim.kin;
         let rng = &mut r.rng;
@@ -304,10 +303,8 @@ impl Task for RoughLocomotion {
             kin.yaw,
             noise,
             on,
-            out,
-            &mut k,
+            &mut out[LOCOMOTION_DIM..],
         );
-        debug_assert_eq!(k, self.obs_dim());
     }
 
     fn terminated(&self, ctx: &TaskCtx, r: &RobotState) -> bool {
@@ -376,17 +373,7 @@ mod tests {
         .unwrap();
         let scan = Scan::new(&ScanConfig::default());
         let mut out = vec![0.0f32; scan.len()];
-        let mut k = 0;
-        scan.write(
-            &terrain,
-            [0.0, 0.0, 0.6],
-            0.0,
-            |_| 0.0,
-            false,
-            &mut out,
-            &mut k,
-        );
-        assert_eq!(k, scan.len());
+        scan.write(&terrain, [0.0, 0.0, 0.6], 0.0, |_| 0.0, false, &mut out);
         for (i, v) in out.iter().enumerate() {
             let [x, _] = scan.point(i);
             let want = 0.6 - x * 0.2f64.tan() - 0.5;
@@ -396,20 +383,10 @@ mod tests {
             );
         }
         // High above the ground every value is clipped at +clip.
-        let mut k = 0;
-        scan.write(
-            &terrain,
-            [0.0, 0.0, 5.0],
-            0.3,
-            |_| 0.0,
-            false,
-            &mut out,
-            &mut k,
-        );
+        scan.write(&terrain, [0.0, 0.0, 5.0], 0.3, |_| 0.0, false, &mut out);
         assert!(out.iter().all(|v| *v == 1.0));
         // Noise is drawn with the configured amplitude only when noisy.
         let mut asked = Vec::new();
-        let mut k = 0;
         scan.write(
             &terrain,
             [0.0, 0.0, 0.6],
@@ -420,7 +397,6 @@ mod tests {
             },
             true,
             &mut out,
-            &mut k,
         );
         assert!(asked.iter().all(|a| *a == 0.05) && asked.len() == scan.len());
     }

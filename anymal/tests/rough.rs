@@ -178,3 +178,54 @@ fn configuration_errors_name_the_field() {
     assert!(e.contains("rough.scan.x") && e.contains("larger"), "{e}");
     assert!(RoughLocomotion::new(&c).is_err());
 }
+
+#[test]
+fn the_terrain_table_evaluates_every_cell() {
+    use anymal::terrain::TileKind;
+    let cells = anymal::eval::terrain_cells();
+    // Every kind at the five difficulties, and the acceptance cells (0.10 m stairs, 0.3 rad).
+    assert!(
+        cells.len() >= 5 * TileKind::ALL.len() + 3,
+        "{}",
+        cells.len()
+    );
+    let field = FieldConfig::default();
+    let d10 = field.difficulty_for_step(0.10).unwrap();
+    let d03 = field.difficulty_for_slope(0.3).unwrap();
+    for (kind, d) in [
+        (TileKind::StairsUp, d10),
+        (TileKind::StairsDown, d10),
+        (TileKind::SmoothSlope, d03),
+        (TileKind::RoughSlope, 0.0),
+    ] {
+        assert!(
+            cells.iter().any(|c| c.0 == kind && (c.1 - d).abs() < 1e-12),
+            "{kind:?} at {d}"
+        );
+    }
+    // A standing robot (zero actions) on every cell: one short episode each, no fall on flat
+    // ground, the cells in order with their parameters.
+    let mut c = config(2);
+    c.eval.episode_s = 0.2;
+    let task = Arc::new(RoughLocomotion::new(&c).unwrap());
+    let mut actor = |_: &[f32], a: &mut [f32]| a.fill(0.0);
+    let mut seen = 0;
+    let table =
+        anymal::eval::terrain_table(&c, task, &mut actor, 2, 2, 5, &mut |_| seen += 1).unwrap();
+    assert_eq!(table.len(), cells.len() + 1);
+    assert_eq!(seen, table.len());
+    assert_eq!(table[0].kind, "flat");
+    assert_eq!(table[0].report.fall_rate, 0.0);
+    for (cell, (kind, d)) in table[1..].iter().zip(&cells) {
+        assert_eq!(cell.kind, kind.name());
+        assert_eq!(cell.difficulty, *d);
+        assert_eq!(cell.report.episodes, 2);
+    }
+    let stairs = table
+        .iter()
+        .find(|t| t.kind == "stairs_up" && (t.difficulty - d10).abs() < 1e-12)
+        .unwrap();
+    assert_eq!(stairs.parameter, "step 0.100 m");
+    let text = anymal::eval::terrain_table_text(&table);
+    assert_eq!(text.lines().count(), table.len() + 1);
+}
