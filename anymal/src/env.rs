@@ -179,10 +179,16 @@ impl AnymalEnv {
         robot: Arc<Robot>,
     ) -> Result<Self, EnvError> {
         let terrain = Terrain::generate(&config.terrain)?;
-        let settings = WorldSettings {
+        let mut settings = WorldSettings {
             dt: config.env.physics_dt,
             ..WorldSettings::default()
         };
+        if !matches!(terrain, Terrain::Flat) {
+            // A shape against a height field meets several triangles (up to 16 contacts each,
+            // `contact::heightfield_contacts`): preallocate for them, so that the step does
+            // not grow its buffers (anymal/tests/alloc_rough.rs).
+            settings.max_contacts = settings.max_contacts.max(192);
+        }
         let mut shared = SimShared::new(
             robot,
             terrain,

@@ -183,12 +183,9 @@ fn configuration_errors_name_the_field() {
 fn the_terrain_table_evaluates_every_cell() {
     use anymal::terrain::TileKind;
     let cells = anymal::eval::terrain_cells();
-    // Every kind at the five difficulties, and the acceptance cells (0.10 m stairs, 0.3 rad).
-    assert!(
-        cells.len() >= 5 * TileKind::ALL.len() + 3,
-        "{}",
-        cells.len()
-    );
+    // Every kind at the five difficulties, and the 0.10 m stairs up and down (the 0.3 rad
+    // slope is difficulty 0.75, one of the five).
+    assert_eq!(cells.len(), 5 * TileKind::ALL.len() + 2);
     let field = FieldConfig::default();
     let d10 = field.difficulty_for_step(0.10).unwrap();
     let d03 = field.difficulty_for_slope(0.3).unwrap();
