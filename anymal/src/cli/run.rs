@@ -1135,7 +1135,6 @@ fn export_selector(src: &Source, out: Option<PathBuf>, format: ExportFormat) -> 
         bail!("export of the behaviour selector: --format onnx is not available; use safetensors");
     }
     let (policy, selector) = load_selector(src)?;
-    let task: &dyn Task = &*selector;
     let out = out.unwrap_or_else(|| src.run_dir.join("export").join("policy.safetensors"));
     let json = prepare_export(&out)?;
     let name = |f: &Path| f.file_name().map(|n| n.to_string_lossy().into_owned());
@@ -1194,7 +1193,7 @@ fn export_selector(src: &Source, out: Option<PathBuf>, format: ExportFormat) -> 
         "selector": {
             "policy_file": name(&out),
             "policy_format": rl::policy::POLICY_FORMAT,
-            "observation_size": task.obs_dim(),
+            "observation_size": selector.obs_dim(),
             "observation_layout": layout,
             "action": "one value: the index of the behaviour with the largest logit (the deterministic choice)",
             "normalization": "obs_norm.mean and obs_norm.var in the policy file, as for every rl policy",
