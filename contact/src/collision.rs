@@ -7,7 +7,8 @@
 //! point, and it yields the several points a resting box or cylinder needs (parry's
 //! `query::contact` returns one point per pair). The analytic results are cross-checked against
 //! parry's `query::contact` (half-space passed first, see the parry 0.31 caveat in the issue) and
-//! `query::distance` in the tests. Height fields and self-collision go through parry.
+//! `query::distance` in the tests. Height fields and self-collision go through parry (height
+//! fields with a broad phase of their own and reused EPA buffers, see [`heightfield_contacts`]).
 //!
 //! Math types: the public API uses nalgebra (`Vector3`, the `dynamics` crate's `SE3`); parry
 //! 0.31's glam types are converted at this boundary only.
@@ -17,8 +18,14 @@ use dynamics::{JointId, Model, Shape, SE3};
 use nalgebra::{Matrix3, Vector3};
 use parry3d_f64::bounding_volume::BoundingVolume;
 use parry3d_f64::math::{Matrix as PMat3, Pose, Rotation, Vector as PVec};
-use parry3d_f64::shape::{Ball, Capsule, Cuboid, Cylinder, HeightField, SharedShape};
+use parry3d_f64::query::epa::EPA;
+use parry3d_f64::query::gjk::{self, CsoPoint, GJKResult, VoronoiSimplex};
+use parry3d_f64::query::details;
+use parry3d_f64::shape::{
+    Ball, Capsule, Cuboid, Cylinder, HeightField, SharedShape, SupportMap, Triangle,
+};
 use parry3d_f64::utils::Array2;
+use std::cell::RefCell;
 use std::collections::HashSet;
 
 /// nalgebra vector to parry (glam) vector.
@@ -236,6 +243,8 @@ pub struct HeightFieldGround {
     ny: usize,
     center: [f64; 2],
     size: [f64; 2],
+    /// The heights as given (row-major, `ny` rows of `nx`), for the broad phase.
+    heights: Vec<f64>,
 }
 
 impl HeightFieldGround {
@@ -299,7 +308,38 @@ impl HeightFieldGround {
             ny,
             center,
             size,
+            heights: heights.to_vec(),
         })
+    }
+
+    /// Highest sample over the world rectangle `[x0, x1] x [y0, y1]`, widened to the samples
+    /// around it (the surface between samples never rises above them); `None` when the
+    /// rectangle lies wholly outside the field (no ground there).
+    pub fn max_height_in(&self, x0: f64, x1: f64, y0: f64, y1: f64) -> Option<f64> {
+        let (dx, dy) = (
+            self.size[0] / (self.nx - 1) as f64,
+            self.size[1] / (self.ny - 1) as f64,
+        );
+        let (ox, oy) = (
+            self.center[0] - 0.5 * self.size[0],
+            self.center[1] - 0.5 * self.size[1],
+        );
+        let (fx0, fx1) = (((x0 - ox) / dx).floor(), ((x1 - ox) / dx).ceil());
+        let (fy0, fy1) = (((y0 - oy) / dy).floor(), ((y1 - oy) / dy).ceil());
+        let (mx, my) = ((self.nx - 1) as f64, (self.ny - 1) as f64);
+        // Also rejects NaN bounds (every comparison with NaN is false).
+        if !(fx1 >= 0.0 && fy1 >= 0.0 && fx0 <= mx && fy0 <= my) {
+            return None;
+        }
+        let (ix0, ix1) = (fx0.max(0.0) as usize, fx1.min(mx) as usize);
+        let (iy0, iy1) = (fy0.max(0.0) as usize, fy1.min(my) as usize);
+        let mut top = f64::NEG_INFINITY;
+        for iy in iy0..=iy1 {
+            for &h in &self.heights[iy * self.nx + ix0..=iy * self.nx + ix1] {
+                top = top.max(h);
+            }
+        }
+        Some(top)
     }
 
     /// The parry height field (local frame: y up) and its world pose.
@@ -818,10 +858,18 @@ pub fn plane_contacts(
     }
 }
 
-/// Contacts of one shape with a height field through parry: one `query::contact` per triangle
-/// of the field under the shape's bounding box (grown by `margin`); nearly coincident results of
-/// neighbouring triangles are merged, keeping the deepest. Calls
+/// Contacts of one shape with a height field: one contact query per triangle of the field under
+/// the shape's bounding box (grown by `margin`); nearly coincident results of neighbouring
+/// triangles are merged, keeping the deepest. Calls
 /// `f(feature, world point on the shape, world normal, gap)`.
+///
+/// Broad phase first: a shape whose bounding sphere is higher than `margin` above the highest
+/// sample beneath it touches nothing, and is rejected from a few grid lookups (most shapes of a
+/// standing robot; without it the parry bounding box and triangle walk dominated the rough-
+/// terrain step). Spheres against triangles are a point projection (parry's ball path);
+/// boxes, cylinders and capsules go through GJK, and EPA when they penetrate, with a per-thread
+/// EPA whose buffers are kept between calls: parry's `query::contact` builds a fresh EPA per
+/// call, which allocates on every penetrating pair of a simulation step.
 pub fn heightfield_contacts(
     s: &CollisionShape,
     w: &SE3,
@@ -829,6 +877,12 @@ pub fn heightfield_contacts(
     margin: f64,
     f: &mut impl FnMut(u32, Vector3<f64>, Vector3<f64>, f64),
 ) {
+    let c = w.translation;
+    let r = s.bounding_radius;
+    match hf.max_height_in(c.x - r, c.x + r, c.y - r, c.y + r) {
+        Some(top) if c.z - r - top <= margin => {}
+        _ => return,
+    }
     let (field, hf_pose) = hf.parry();
     let shape_pose = s.parry_pose(w);
     let local = hf_pose.inv_mul(&shape_pose);
@@ -838,30 +892,98 @@ pub fn heightfield_contacts(
     let mut found: [(u32, Vector3<f64>, Vector3<f64>, f64); MAX] =
         [(0, Vector3::zeros(), Vector3::zeros(), 0.0); MAX];
     let mut count = 0;
-    field.map_elements_in_local_aabb(&aabb, &mut |id, tri| {
-        let Ok(Some(c)) =
-            parry3d_f64::query::contact(&Pose::IDENTITY, tri, &local, &*s.parry, margin)
-        else {
-            return;
-        };
-        let point = from_parry_vec(hf_pose.transform_point(c.point2));
-        let normal = from_parry_vec(hf_pose.transform_vector(c.normal1));
-        for e in found[..count].iter_mut() {
-            if (e.1 - point).norm() < 1e-3 && e.2.dot(&normal) > 0.99 {
-                if c.dist < e.3 {
-                    *e = (HF_FEATURE_BASE + id, point, normal, c.dist);
-                }
+    let ball = s.parry.as_ball();
+    let support = s.parry.as_support_map();
+    EPA_SCRATCH.with(|scratch| {
+        let (simplex, epa) = &mut *scratch.borrow_mut();
+        field.map_elements_in_local_aabb(&aabb, &mut |id, tri| {
+            // (point on the shape, normal out of the triangle, signed distance), field frame.
+            let hit = if let Some(b) = ball {
+                details::contact_convex_polyhedron_ball(&local, tri, b, margin)
+                    .map(|c| (local.transform_point(c.point2), c.normal1, c.dist))
+            } else if let Some(g) = support {
+                triangle_support_map_contact(tri, &local, g, margin, simplex, epa)
+            } else {
+                None
+            };
+            let Some((p, n, dist)) = hit else {
                 return;
+            };
+            let point = from_parry_vec(hf_pose.transform_point(p));
+            let normal = from_parry_vec(hf_pose.transform_vector(n));
+            for e in found[..count].iter_mut() {
+                if (e.1 - point).norm() < 1e-3 && e.2.dot(&normal) > 0.99 {
+                    if dist < e.3 {
+                        *e = (HF_FEATURE_BASE + id, point, normal, dist);
+                    }
+                    return;
+                }
             }
-        }
-        if count < MAX {
-            found[count] = (HF_FEATURE_BASE + id, point, normal, c.dist);
-            count += 1;
-        }
+            if count < MAX {
+                found[count] = (HF_FEATURE_BASE + id, point, normal, dist);
+                count += 1;
+            }
+        });
     });
     for &(id, p, n, g) in &found[..count] {
         f(id, p, n, g);
     }
+}
+
+thread_local! {
+    /// GJK simplex and EPA buffers reused by [`heightfield_contacts`] on each thread. EPA's
+    /// buffers (polytope vertices, faces, silhouette, heap) grow to the largest polytope seen
+    /// and are then kept; [`primed_epa`] grows them up front, so that a simulation step does not
+    /// allocate when a shape first sinks deeper than before.
+    static EPA_SCRATCH: RefCell<(VoronoiSimplex, EPA)> = RefCell::new(primed_epa());
+}
+
+/// A simplex and an EPA whose buffers have grown on deep penetrations of curved and flat shapes
+/// (a cylinder and a box sunk into a triangle at a range of tilts): larger polytopes than
+/// contact resolution leaves in a step.
+fn primed_epa() -> (VoronoiSimplex, EPA) {
+    let mut simplex = VoronoiSimplex::new();
+    let mut epa = EPA::new();
+    let tri = Triangle::new(
+        PVec::new(-1.0, 0.0, -1.0),
+        PVec::new(1.0, 0.0, -0.5),
+        PVec::new(0.0, 0.0, 1.0),
+    );
+    let cylinder = Cylinder::new(0.3, 0.2);
+    let cuboid = Cuboid::new(PVec::new(0.3, 0.1, 0.2));
+    for k in 0..24 {
+        let tilt = 0.13 * k as f64;
+        let rot = Rotation::from_scaled_axis(PVec::new(tilt, 0.7 * tilt, 0.3));
+        let pose = Pose::from_parts(PVec::new(0.01 * k as f64, -0.05, 0.02), rot);
+        let shapes: [&dyn SupportMap; 2] = [&cylinder, &cuboid];
+        for g in shapes {
+            let _ = triangle_support_map_contact(&tri, &pose, g, 0.0, &mut simplex, &mut epa);
+        }
+    }
+    (simplex, epa)
+}
+
+/// Contact of a triangle (at the identity) with a support-mapped shape at `pos12`, within
+/// `prediction`: GJK's closest points, or EPA's penetration when GJK finds them overlapping.
+/// Returns `(point on the shape, unit normal out of the triangle, signed distance)` in the
+/// triangle's frame. The same computation as parry's `contact_support_map_support_map`, with
+/// the caller's simplex and EPA instead of fresh ones.
+fn triangle_support_map_contact(
+    tri: &Triangle,
+    pos12: &Pose,
+    g: &dyn SupportMap,
+    prediction: f64,
+    simplex: &mut VoronoiSimplex,
+    epa: &mut EPA,
+) -> Option<(PVec, PVec, f64)> {
+    let dir = pos12.translation.try_normalize().unwrap_or(PVec::X);
+    simplex.reset(CsoPoint::from_shapes(pos12, tri, g, dir));
+    let closest = match gjk::closest_points(pos12, tri, g, prediction, true, simplex) {
+        GJKResult::ClosestPoints(p1, p2, n1) => Some((p1, p2, n1)),
+        GJKResult::Intersection => epa.closest_points(pos12, tri, g, simplex),
+        _ => None,
+    };
+    closest.map(|(p1, p2, n1)| (p2, n1, (p2 - p1).dot(n1)))
 }
 
 /// Rotation of `angle` about x (helper for tests and examples).

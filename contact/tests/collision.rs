@@ -321,3 +321,96 @@ fn invalid_inputs_are_rejected() {
     .is_err());
     assert!(Plane::new(Vector3::zeros(), Vector3::zeros(), 0.5).is_err());
 }
+
+/// A bumpy height field (8 x 6 samples over 1.4 m x 1.0 m, heights within +-0.1 m).
+fn bumpy_field(seed: u64) -> (Vec<f64>, HeightFieldGround) {
+    let (nx, ny) = (8, 6);
+    let mut x = seed as f64 * 0.618_033_988 + 0.1;
+    let heights: Vec<f64> = (0..nx * ny)
+        .map(|_| {
+            x = (x * 3.7 + 0.29).fract();
+            0.2 * x - 0.1
+        })
+        .collect();
+    let hf = HeightFieldGround::new(&heights, nx, ny, [0.1, -0.1], [1.4, 1.0], 0.8).unwrap();
+    (heights, hf)
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 300, ..ProptestConfig::default() })]
+
+    /// `heightfield_contacts` (broad phase, ball projection, GJK/EPA with reused buffers) finds
+    /// the same contacts as parry's `query::contact` on every triangle of the field, merged the
+    /// same way: the deepest gap agrees, and no contact is lost to the broad phase.
+    #[test]
+    fn height_field_contacts_match_parry_per_triangle(
+        which in 0usize..4, seed in 0u64..50,
+        ax in -1.0..1.0f64, ay in -1.0..1.0f64, az in -1.0..1.0f64, angle in -3.2..3.2f64,
+        x in -0.4..0.6f64, y in -0.4..0.3f64, z in -0.05..0.5f64,
+    ) {
+        let s = &shapes()[which];
+        let (_, hf) = bumpy_field(seed);
+        let w = SE3::new(rotation(ax, ay, az, angle), Vector3::new(x, y, z));
+        let margin = 0.02;
+        let mut got = Vec::new();
+        heightfield_contacts(s, &w, &hf, margin, &mut |_, p, n, g| got.push((p, n, g)));
+        // Reference: every triangle through parry's dispatcher.
+        let (field, hf_pose) = hf.parry();
+        let local = hf_pose.inv_mul(&s.parry_pose(&w));
+        let mut deepest = f64::INFINITY;
+        for tri in field.triangles() {
+            if let Ok(Some(c)) = query::contact(&Pose::IDENTITY, &tri, &local, &*s.parry, margin) {
+                deepest = deepest.min(c.dist);
+            }
+        }
+        let ours = got.iter().map(|g| g.2).fold(f64::INFINITY, f64::min);
+        if deepest.is_finite() {
+            prop_assert!((ours - deepest).abs() < 1e-6, "shape {which}: ours {ours} parry {deepest} ({got:?})");
+        } else {
+            prop_assert!(got.is_empty(), "shape {which}: parry finds none, ours {got:?}");
+        }
+        for (p, n, g) in &got {
+            prop_assert!((n.norm() - 1.0).abs() < 1e-9 && *g < margin && p.iter().all(|v| v.is_finite()));
+        }
+    }
+
+    /// The broad phase's `max_height_in` is the highest sample in the rectangle widened to the
+    /// surrounding samples, and `None` outside the field.
+    #[test]
+    fn max_height_in_bounds_the_samples(
+        seed in 0u64..50, x0 in -1.0..1.0f64, w in 0.0..0.5f64, y0 in -1.0..1.0f64, h in 0.0..0.5f64,
+    ) {
+        let (heights, hf) = bumpy_field(seed);
+        let (nx, ny) = (8usize, 6usize);
+        let got = hf.max_height_in(x0, x0 + w, y0, y0 + h);
+        let (dx, dy) = (1.4 / 7.0, 1.0 / 5.0);
+        let (ox, oy) = (0.1 - 0.7, -0.1 - 0.5);
+        let mut expect: Option<f64> = None;
+        for iy in 0..ny {
+            for ix in 0..nx {
+                let (px, py) = (ox + ix as f64 * dx, oy + iy as f64 * dy);
+                // Samples within one cell of the rectangle.
+                if px > x0 - dx - 1e-9 && px < x0 + w + dx + 1e-9 && py > y0 - dy - 1e-9 && py < y0 + h + dy + 1e-9 {
+                    let v = heights[iy * nx + ix];
+                    expect = Some(expect.map_or(v, |e: f64| e.max(v)));
+                }
+            }
+        }
+        let overlaps = x0 + w >= ox && x0 <= ox + 1.4 && y0 + h >= oy && y0 <= oy + 1.0;
+        if overlaps {
+            // Never below the samples strictly inside, never above those within a cell.
+            let top = got.unwrap();
+            prop_assert!(top <= expect.unwrap() + 1e-12);
+            for iy in 0..ny {
+                for ix in 0..nx {
+                    let (px, py) = (ox + ix as f64 * dx, oy + iy as f64 * dy);
+                    if px >= x0 && px <= x0 + w && py >= y0 && py <= y0 + h {
+                        prop_assert!(top >= heights[iy * nx + ix]);
+                    }
+                }
+            }
+        } else {
+            prop_assert!(got.is_none() || expect.is_some());
+        }
+    }
+}
