@@ -1026,6 +1026,12 @@ pub struct RoughConfig {
     pub scan: ScanConfig,
     /// The terrain curriculum.
     pub levels: LevelCurriculumConfig,
+    /// Policy the actor starts from: the name of a shipped locomotion policy (`policies/`), a
+    /// policy file, or empty for a random initialization. The flat-ground policy's weights
+    /// are kept and the scan's inputs start with zero weight (see `anymal::rough`); the
+    /// policy must have been trained with this run's drive. Read only when a run starts (a
+    /// resumed run continues from its checkpoint).
+    pub warm_start: String,
 }
 
 /// Everything that defines an `anymal` run.
@@ -1127,6 +1133,7 @@ impl Config {
                 // settings; about 60 minutes on 2 threads.
                 c.terrain = TerrainConfig::Field(Default::default());
                 c.randomization.enabled = true;
+                c.rough.warm_start = "locomotion".into();
                 c.train.max_iterations = 1500;
             }
             TaskKind::BehaviorSelector => {

@@ -18,9 +18,9 @@ use dynamics::{JointId, Model, Shape, SE3};
 use nalgebra::{Matrix3, Vector3};
 use parry3d_f64::bounding_volume::BoundingVolume;
 use parry3d_f64::math::{Matrix as PMat3, Pose, Rotation, Vector as PVec};
+use parry3d_f64::query::details;
 use parry3d_f64::query::epa::EPA;
 use parry3d_f64::query::gjk::{self, CsoPoint, GJKResult, VoronoiSimplex};
-use parry3d_f64::query::details;
 use parry3d_f64::shape::{
     Ball, Capsule, Cuboid, Cylinder, HeightField, SharedShape, SupportMap, Triangle,
 };

@@ -26,7 +26,7 @@ use crate::comm::{Communicator, SingleProcess};
 use crate::env::{Scalars, StepBuffers, VecEnv};
 use crate::error::{Result, RlError};
 use crate::mlp::{Mlp, MlpWorkspace};
-use crate::normalizer::{ObsNormalizer, RewardScaler};
+use crate::normalizer::{ObsNormalizer, RewardScaler, RunningMeanStd};
 use crate::policy::Policy;
 use crate::ppo::{Ppo, PpoConfig, UpdateStats};
 use crate::progress::{Progress, ProgressMode};
@@ -421,6 +421,97 @@ impl<E: VecEnv> Runner<E> {
         self.env.reset(seed, &mut self.raw);
         self.obs_norm.normalize_into(&self.raw, &mut self.obs);
         Ok(())
+    }
+
+    /// Starts PPO from a trained policy whose observation is a prefix of this run's (a task
+    /// that appends inputs to another's, such as a height scan after the flat-ground state):
+    /// the actor keeps the policy's weights, the first layer takes zero weights for the
+    /// appended inputs (so the start behaves exactly as the policy did), and the action
+    /// distribution keeps its learned parameters (the policy's exploration noise, not the
+    /// initial one). The normalizer keeps the policy's statistics for its inputs; the appended
+    /// ones take this run's statistics of its first observations, with the variance floored at
+    /// `min_var` (an input that starts constant, e.g. a scan over flat tiles, still gets a
+    /// meaningful scale). The critic starts fresh. Only before the first iteration, for an actor
+    /// of the same hidden and output sizes and the same distribution.
+    pub fn warm_start_prefix(&mut self, policy: &Policy, min_var: f64) -> Result<()> {
+        let (old, new) = (policy.actor().config(), self.model.actor.config().clone());
+        let (old_sizes, new_sizes) = (old.sizes(), new.sizes());
+        let (d_old, d_new) = (old_sizes[0], new_sizes[0]);
+        if d_old > d_new
+            || old_sizes[1..] != new_sizes[1..]
+            || old.activation != new.activation
+            || old.output_activation != new.output_activation
+        {
+            return Err(RlError::config(
+                "warm_start",
+                format!(
+                    "the policy's actor has layers {old_sizes:?} ({:?}), this run's has {new_sizes:?} ({:?}): expected the same layers after an input prefix",
+                    old.activation, new.activation
+                ),
+            ));
+        }
+        let dist = policy.distribution();
+        if dist.name() != self.model.dist.name()
+            || dist.params().len() != self.model.dist.params().len()
+        {
+            return Err(RlError::config(
+                "warm_start",
+                format!(
+                    "the policy's action distribution is {} with {} parameters, this run's is {} with {}",
+                    dist.name(),
+                    dist.params().len(),
+                    self.model.dist.name(),
+                    self.model.dist.params().len()
+                ),
+            ));
+        }
+        let mut actor = Mlp::zeros(&new)?;
+        let src = policy.actor();
+        for l in 0..src.num_layers() {
+            let (w_src, w_dst) = (&src.params()[src.weight_range(l)], actor.weight_range(l));
+            let (d_in_src, d_in_dst) = (old_sizes[l], new_sizes[l]);
+            let dst = &mut actor.params_mut()[w_dst];
+            // Row-major [out, in]: each output row keeps its weights on the prefix.
+            for (row_dst, row_src) in dst
+                .chunks_exact_mut(d_in_dst)
+                .zip(w_src.chunks_exact(d_in_src))
+            {
+                row_dst[..d_in_src].copy_from_slice(row_src);
+            }
+            let (b_src, b_dst) = (src.bias_range(l), actor.bias_range(l));
+            actor.params_mut()[b_dst].copy_from_slice(&src.params()[b_src]);
+        }
+        let pn = policy.obs_normalizer();
+        let mut norm = pn.clone();
+        let here = &self.obs_norm.stats;
+        let count = pn.stats.count;
+        let var = |i: usize| {
+            if i < d_old {
+                pn.stats.var(i)
+            } else {
+                here.var(i).max(min_var)
+            }
+        };
+        norm.stats = RunningMeanStd {
+            count,
+            mean: (0..d_new)
+                .map(|i| {
+                    if i < d_old {
+                        pn.stats.mean[i]
+                    } else {
+                        here.mean[i]
+                    }
+                })
+                .collect(),
+            m2: (0..d_new).map(|i| var(i) * count).collect(),
+        };
+        norm.enabled = self.obs_norm.enabled;
+        norm.refresh();
+        self.model
+            .dist
+            .params_mut()
+            .copy_from_slice(policy.distribution().params());
+        self.warm_start(&actor, &norm)
     }
 
     /// Makes this runner one rank of a data-parallel run over `comm` (see [`crate::comm`]

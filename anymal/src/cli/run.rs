@@ -516,6 +516,18 @@ fn train_in_pool(
                 runner.warm_start(&actor, &norm)?;
             }
         }
+        if config.task == TaskKind::LocomotionRough {
+            // Every rank reads the same file and starts from it.
+            if let Some((path, policy)) = anymal::rough::warm_start_policy(&config)? {
+                runner.warm_start_prefix(&policy, anymal::rough::WARM_START_MIN_VAR)?;
+                if rank == 0 {
+                    println!(
+                        "actor warm-started from {} (scan inputs at zero weight)",
+                        path.display()
+                    );
+                }
+            }
+        }
         runner
     };
     if resume {
