@@ -1134,6 +1134,9 @@ impl Config {
                 c.terrain = TerrainConfig::Field(Default::default());
                 c.randomization.enabled = true;
                 c.rough.warm_start = "locomotion".into();
+                // The warm-started actor waits while the fresh critic learns its values (a
+                // random critic's advantages would undo the flat-ground gait first).
+                c.train.actor_warmup_iterations = 20;
                 c.train.max_iterations = 1500;
             }
             TaskKind::BehaviorSelector => {
