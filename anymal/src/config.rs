@@ -1130,14 +1130,15 @@ impl Config {
             TaskKind::LocomotionRough => {
                 // legged_gym's rough-terrain recipe on the CPU: the tiled field with its
                 // curriculum, domain randomisation, and the flat task's networks and PPO
-                // settings; about 60 minutes on 2 threads.
+                // settings, the actor starting from the shipped flat-ground policy.
                 c.terrain = TerrainConfig::Field(Default::default());
                 c.randomization.enabled = true;
                 c.rough.warm_start = "locomotion".into();
                 // The warm-started actor waits while the fresh critic learns its values (a
                 // random critic's advantages would undo the flat-ground gait first).
                 c.train.actor_warmup_iterations = 20;
-                c.train.max_iterations = 1500;
+                // About 25 M steps, 40 minutes on 2 threads.
+                c.train.max_iterations = 1000;
             }
             TaskKind::BehaviorSelector => {
                 // Episodes long enough to right, stand and walk on (recovery is judged at 5 s),

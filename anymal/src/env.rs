@@ -59,7 +59,7 @@ pub fn robot_seed(seed: u64, index: usize) -> u64 {
 }
 
 /// The `format` of a saved environment state.
-const STATE_FORMAT: &str = "anymal-env-3";
+const STATE_FORMAT: &str = "anymal-env-4";
 
 /// A saved environment (postcard, which keeps every value's bits).
 #[derive(serde::Serialize, serde::Deserialize)]

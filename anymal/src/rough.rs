@@ -124,8 +124,12 @@ pub struct TerrainMemory {
     pub col: usize,
     /// Where the episode started (world x, y).
     pub origin: [f64; 2],
-    /// Distance the episode's commands asked for so far (m): `Σ |(v̂_x, v̂_y)| dt`.
-    pub commanded: f64,
+    /// Displacement the episode's commands asked for so far (world x, y, m):
+    /// `Σ R(ψ) (v̂_x, v̂_y) dt`, the commanded planar velocity turned by the base's heading `ψ`
+    /// at each step. Its length, not the commanded path length, is what the curriculum holds
+    /// the walked displacement against: a robot asked to turn, or whose command is resampled
+    /// in another direction, is not asked to end far from where it started.
+    pub commanded: [f64; 2],
     /// Whether the robot has been placed by the training curriculum (its level and column
     /// are meaningful for the next reset).
     pub placed: bool,
@@ -288,7 +292,7 @@ impl RoughLocomotion {
                 m.level,
                 rows,
                 walked,
-                m.commanded,
+                m.commanded[0].hypot(m.commanded[1]),
                 layout.tile_size,
                 levels.demote,
                 random_row,
@@ -309,7 +313,7 @@ impl RoughLocomotion {
             level,
             col,
             origin: xy,
-            commanded: 0.0,
+            commanded: [0.0; 2],
             placed: ctx.training,
         };
         xy
@@ -369,10 +373,13 @@ impl Task for RoughLocomotion {
         Locomotion.reward(ctx, r, terminated, terms)
     }
 
-    /// Locomotion's judgement of the step, and the distance the command asked for (read
+    /// Locomotion's judgement of the step, and the displacement the command asked for (read
     /// before the command may be resampled).
     fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
-        r.terrain.commanded += r.command[0].hypot(r.command[1]) * ctx.dt();
+        let (s, c) = r.sim.kin.yaw.sin_cos();
+        let (vx, vy, dt) = (r.command[0], r.command[1], ctx.dt());
+        r.terrain.commanded[0] += (c * vx - s * vy) * dt;
+        r.terrain.commanded[1] += (s * vx + c * vy) * dt;
         Locomotion.evaluate(ctx, r)
     }
 

@@ -102,7 +102,7 @@ fn robots_start_on_their_tiles_and_the_curriculum_moves_them() {
         let v = r.sim.v.clone();
         e.set_robot_state(0, &q, &v).unwrap();
     }
-    e.robots_mut()[1].terrain.commanded = 10.0;
+    e.robots_mut()[1].terrain.commanded = [6.0, 8.0];
     e.reset_robot(0).unwrap();
     e.reset_robot(1).unwrap();
     let m0 = e.robots()[0].terrain;
@@ -128,6 +128,7 @@ fn the_commanded_distance_is_integrated_and_episodes_end_at_the_time_limit() {
     e.reset(3, &mut obs);
     let steps = e.episode_steps();
     let cmd = e.robots()[0].command;
+    let mut want = [0.0f64; 2];
     // Hold the nominal stance (zero actions): no fall within a second.
     let actions = vec![0.0f32; n * 12];
     for k in 1..=steps {
@@ -147,16 +148,27 @@ fn the_commanded_distance_is_integrated_and_episodes_end_at_the_time_limit() {
                 !tr.iter().any(|t| *t),
                 "no truncation before step {steps} ({k})"
             );
-            let want = cmd[0].hypot(cmd[1]) * k as f64 * e.ctx().dt();
+            // The command turned by the heading the base had at each step.
+            let (s, c) = e.robots()[0].sim.kin.yaw.sin_cos();
+            let dt = e.ctx().dt();
+            want[0] += (c * cmd[0] - s * cmd[1]) * dt;
+            want[1] += (s * cmd[0] + c * cmd[1]) * dt;
             let got = e.robots()[0].terrain.commanded;
-            assert!((got - want).abs() < 1e-9, "step {k}: {got} vs {want}");
+            assert!(
+                (got[0] - want[0]).abs() < 1e-9 && (got[1] - want[1]).abs() < 1e-9,
+                "step {k}: {got:?} vs {want:?}"
+            );
         }
     }
     assert!(
         tr.iter().all(|t| *t),
         "every episode ends at its time limit"
     );
-    assert_eq!(e.robots()[0].terrain.commanded, 0.0, "a new episode starts");
+    assert_eq!(
+        e.robots()[0].terrain.commanded,
+        [0.0; 2],
+        "a new episode starts"
+    );
 }
 
 #[test]
@@ -225,4 +237,39 @@ fn the_terrain_table_evaluates_every_cell() {
     assert_eq!(stairs.parameter, "step 0.100 m");
     let text = anymal::eval::terrain_table_text(&table);
     assert_eq!(text.lines().count(), table.len() + 1);
+}
+
+/// `rough.warm_start`: the embedded default starts from the shipped flat-ground locomotion
+/// policy (97 observations, 12 actions); an empty name means a random start; an unknown name,
+/// a shipped policy of another task and a policy file of another size are refused, naming
+/// the field.
+#[test]
+fn the_warm_start_is_the_shipped_locomotion_policy_and_bad_ones_are_refused() {
+    let c = Config::for_task(TaskKind::LocomotionRough);
+    assert_eq!(c.rough.warm_start, "locomotion");
+    let (path, policy) = anymal::rough::warm_start_policy(&c).unwrap().unwrap();
+    assert!(path.ends_with("locomotion.safetensors"), "{}", path.display());
+    assert_eq!((policy.obs_dim(), policy.action_dim()), (LOCOMOTION_DIM, 12));
+    let mut none = c.clone();
+    none.rough.warm_start = String::new();
+    assert!(anymal::rough::warm_start_policy(&none).unwrap().is_none());
+    for (name, expect) in [
+        ("no-such-policy", "no-such-policy"),
+        ("stand-up", "stand-up"),
+        ("self-righting.safetensors", "self-righting"),
+    ] {
+        let mut bad = c.clone();
+        bad.rough.warm_start = name.into();
+        if name.ends_with(".safetensors") {
+            bad.rough.warm_start = anymal::shipped::policies_dir()
+                .join(name)
+                .display()
+                .to_string();
+        }
+        let e = anymal::rough::warm_start_policy(&bad).unwrap_err().to_string();
+        assert!(
+            e.starts_with("rough.warm_start") && e.contains(expect),
+            "{name}: {e}"
+        );
+    }
 }

@@ -422,3 +422,71 @@ fn a_frozen_normalizer_keeps_the_warm_start_statistics() {
         assert_eq!(text.contains("freeze_obs_norm"), freeze, "{text}");
     }
 }
+
+/// `warm_start_prefix`: a policy trained on the first inputs of this run's observation acts
+/// exactly as before whatever the appended inputs are (their first-layer weights are zero),
+/// its distribution parameters and normalizer statistics are kept on the prefix, the appended
+/// inputs take this run's first statistics floored at `min_var`; other layer sizes and wider
+/// donors are refused.
+#[test]
+fn warm_start_prefix_keeps_the_policy_on_its_inputs() {
+    use rand::SeedableRng;
+    use rl::distribution::{ActionDistribution, Gaussian};
+    use rl::mlp::{Init, Mlp, MlpConfig};
+    use rl::normalizer::{ObsNormalizer, RunningMeanStd};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
+    let donor_actor = |inputs: usize, hidden: &[usize], rng: &mut rand_chacha::ChaCha8Rng| {
+        Mlp::<f32>::new(
+            &MlpConfig::new(inputs, hidden, 1, Activation::Elu),
+            Init::Orthogonal {
+                hidden_gain: 1.4,
+                output_gain: 1.0,
+            },
+            rng,
+        )
+        .unwrap()
+    };
+    let mut norm = ObsNormalizer::new(2, true, 5.0);
+    norm.stats = RunningMeanStd {
+        count: 1e6,
+        mean: vec![0.3, -0.2],
+        m2: vec![0.5e6, 2.0e6],
+    };
+    norm.refresh();
+    let dist: Box<dyn ActionDistribution> = Box::new(Gaussian::new(1, 0.37, 0.01).unwrap());
+    let mut donor = Policy::new(donor_actor(2, &[16, 16], &mut rng), dist, norm.clone());
+
+    let mut r = Runner::new(Pendulum::new(4), small_config(3, 1)).unwrap();
+    let here = r.obs_normalizer().stats.clone();
+    r.warm_start_prefix(&donor, 0.25).unwrap();
+    assert_eq!(r.model().dist.params(), donor.distribution().params());
+    let stats = &r.obs_normalizer().stats;
+    assert_eq!(stats.count, 1e6);
+    assert_eq!(&stats.mean[..2], &norm.stats.mean[..]);
+    assert!((stats.var(0) - 0.5).abs() < 1e-12 && (stats.var(1) - 2.0).abs() < 1e-12);
+    assert_eq!(stats.mean[2], here.mean[2]);
+    assert!((stats.var(2) - here.var(2).max(0.25)).abs() < 1e-12);
+    let mut student = r.policy();
+    for k in 0..20 {
+        let x = k as f32 * 0.37;
+        let obs = [x.sin(), x.cos() - 0.5, 7.0 * (x * 1.3).sin()];
+        let (mut a, mut b) = ([0.0f32], [0.0f32]);
+        student.act(&obs, &mut a).unwrap();
+        donor.act(&obs[..2], &mut b).unwrap();
+        assert!((a[0] - b[0]).abs() < 1e-5, "{obs:?}: {} vs {}", a[0], b[0]);
+    }
+
+    let gauss =
+        || -> Box<dyn ActionDistribution> { Box::new(Gaussian::new(1, 0.37, 0.01).unwrap()) };
+    let other = Policy::new(donor_actor(2, &[8], &mut rng), gauss(), norm.clone());
+    let mut fresh = Runner::new(Pendulum::new(4), small_config(3, 1)).unwrap();
+    let e = fresh.warm_start_prefix(&other, 0.25).unwrap_err();
+    assert!(e.to_string().contains("layers"), "{e}");
+    let wide = Policy::new(
+        donor_actor(4, &[16, 16], &mut rng),
+        gauss(),
+        ObsNormalizer::new(4, true, 5.0),
+    );
+    let e = fresh.warm_start_prefix(&wide, 0.25).unwrap_err();
+    assert!(e.to_string().contains("input prefix"), "{e}");
+}
