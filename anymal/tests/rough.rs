@@ -248,8 +248,15 @@ fn the_warm_start_is_the_shipped_locomotion_policy_and_bad_ones_are_refused() {
     let c = Config::for_task(TaskKind::LocomotionRough);
     assert_eq!(c.rough.warm_start, "locomotion");
     let (path, policy) = anymal::rough::warm_start_policy(&c).unwrap().unwrap();
-    assert!(path.ends_with("locomotion.safetensors"), "{}", path.display());
-    assert_eq!((policy.obs_dim(), policy.action_dim()), (LOCOMOTION_DIM, 12));
+    assert!(
+        path.ends_with("locomotion.safetensors"),
+        "{}",
+        path.display()
+    );
+    assert_eq!(
+        (policy.obs_dim(), policy.action_dim()),
+        (LOCOMOTION_DIM, 12)
+    );
     let mut none = c.clone();
     none.rough.warm_start = String::new();
     assert!(anymal::rough::warm_start_policy(&none).unwrap().is_none());
@@ -266,7 +273,9 @@ fn the_warm_start_is_the_shipped_locomotion_policy_and_bad_ones_are_refused() {
                 .display()
                 .to_string();
         }
-        let e = anymal::rough::warm_start_policy(&bad).unwrap_err().to_string();
+        let e = anymal::rough::warm_start_policy(&bad)
+            .unwrap_err()
+            .to_string();
         assert!(
             e.starts_with("rough.warm_start") && e.contains(expect),
             "{name}: {e}"
