@@ -122,6 +122,10 @@ pub struct PlayArgs {
     /// source's task.
     #[arg(long, value_name = "TASK")]
     pub task: Option<String>,
+    /// TOML file overriding the run's configuration for playing (e.g. a terrain field of
+    /// stairs only for a rough-terrain policy; unknown fields are rejected).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
     /// Self-righting and the behaviour selector: how the robot falls (random, back or side).
     #[arg(long, value_name = "random|back|side")]
     pub fall: Option<String>,

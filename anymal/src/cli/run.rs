@@ -937,6 +937,12 @@ fn parse_push(s: &str) -> Result<anymal::record::Push> {
 /// `anymal play`.
 pub fn play(a: PlayArgs) -> Result<()> {
     let mut src = resolve_or_shipped(a.source.as_deref(), a.task.as_deref())?;
+    if let Some(p) = &a.config {
+        // Overrides for playing only: the file merged over the run's configuration.
+        let text = std::fs::read_to_string(p)
+            .with_context(|| format!("cannot read config file {}", p.display()))?;
+        src.config = src.config.with_overrides(&text, &p.display().to_string())?;
+    }
     let push = a.push.as_deref().map(parse_push).transpose()?;
     if push.is_some() && src.config.task == TaskKind::BehaviorSelector {
         src.config.selector.eval_start = anymal::selector::Start::Standing;
