@@ -6,9 +6,12 @@ use anymal::config::{Config, TaskKind};
 use anymal::env::AnymalEnv;
 use anymal::rough::RoughLocomotion;
 use anymal::terrain::{FieldConfig, TerrainConfig};
-use rl::env::{StepBuffers, VecEnv};
+use rl::env::VecEnv;
 use std::sync::Arc;
 use support::alloc::{total_allocations, CountingAlloc};
+
+mod common;
+use common::Bufs;
 
 #[global_allocator]
 static A: CountingAlloc = CountingAlloc;
@@ -37,11 +40,8 @@ fn run() {
     c.env.episode_s = 0.3;
     let task = Arc::new(RoughLocomotion::new(&c).unwrap());
     let mut env = AnymalEnv::new(c, task, true).unwrap();
-    let dim = env.obs_dim();
-    let mut obs = vec![0.0; n * dim];
-    let mut fo = vec![0.0; n * dim];
-    let (mut r, mut te, mut tr) = (vec![0.0; n], vec![false; n], vec![false; n]);
-    env.reset(1, &mut obs);
+    let mut b = Bufs::new(n, env.obs_dim());
+    env.reset(1, &mut b.obs);
     let mut x = 0.37f32;
     let mut actions = vec![0.0f32; n * 12];
     let mut resets = 0;
@@ -54,17 +54,8 @@ fn run() {
         if k == WARM {
             counted_from = total_allocations();
         }
-        env.step(
-            &actions,
-            StepBuffers {
-                obs: &mut obs,
-                rewards: &mut r,
-                terminated: &mut te,
-                truncated: &mut tr,
-                final_obs: &mut fo,
-            },
-        );
-        resets += te.iter().chain(&tr).filter(|x| **x).count();
+        b.step(&mut env, &actions);
+        resets += b.term.iter().chain(&b.trunc).filter(|x| **x).count();
     }
     let allocations = total_allocations() - counted_from;
     assert!(resets > 20, "resets happened while counting ({resets})");

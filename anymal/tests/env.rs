@@ -8,40 +8,11 @@ use anymal::config::Config;
 use anymal::env::AnymalEnv;
 use anymal::locomotion::{Locomotion, OBS_DIM, TERMS};
 use anymal::robot::NOMINAL_JOINTS;
-use rl::env::{StepBuffers, VecEnv};
+use rl::env::VecEnv;
 use std::sync::Arc;
 
-struct Bufs {
-    obs: Vec<f32>,
-    final_obs: Vec<f32>,
-    rewards: Vec<f32>,
-    term: Vec<bool>,
-    trunc: Vec<bool>,
-}
-
-impl Bufs {
-    fn new(n: usize) -> Self {
-        Self {
-            obs: vec![0.0; n * OBS_DIM],
-            final_obs: vec![0.0; n * OBS_DIM],
-            rewards: vec![0.0; n],
-            term: vec![false; n],
-            trunc: vec![false; n],
-        }
-    }
-    fn step(&mut self, env: &mut AnymalEnv, actions: &[f32]) {
-        env.step(
-            actions,
-            StepBuffers {
-                obs: &mut self.obs,
-                rewards: &mut self.rewards,
-                terminated: &mut self.term,
-                truncated: &mut self.trunc,
-                final_obs: &mut self.final_obs,
-            },
-        );
-    }
-}
+mod common;
+use common::Bufs;
 
 fn env(n: usize, noisy: bool) -> AnymalEnv {
     let mut c = Config::default();
@@ -54,7 +25,7 @@ fn observation_layout_matches_the_documentation() {
     let mut e = env(4, false);
     assert_eq!(e.obs_dim(), OBS_DIM);
     assert_eq!(e.action_dim(), 12);
-    let mut b = Bufs::new(4);
+    let mut b = Bufs::new(4, OBS_DIM);
     e.reset(5, &mut b.obs);
     for i in 0..4 {
         let o = &b.obs[i * OBS_DIM..(i + 1) * OBS_DIM];
@@ -98,7 +69,7 @@ fn observation_layout_matches_the_documentation() {
 #[test]
 fn a_robot_holding_the_stance_stands_still() {
     let mut e = env(3, false);
-    let mut b = Bufs::new(3);
+    let mut b = Bufs::new(3, OBS_DIM);
     e.reset(1, &mut b.obs);
     let zero = vec![0.0f32; 3 * 12];
     let mut mid = Vec::new();
@@ -131,7 +102,7 @@ fn a_robot_holding_the_stance_stands_still() {
 #[test]
 fn lying_on_the_back_terminates_and_resets() {
     let mut e = env(1, false);
-    let mut b = Bufs::new(1);
+    let mut b = Bufs::new(1, OBS_DIM);
     e.reset(2, &mut b.obs);
     let mut q = e.robots()[0].sim.q.clone();
     q[2] = 0.2;
@@ -163,7 +134,7 @@ fn lying_on_the_back_terminates_and_resets() {
 fn time_limit_truncates_with_the_final_observation() {
     let mut e = env(2, false);
     e.set_episode_steps(5);
-    let mut b = Bufs::new(2);
+    let mut b = Bufs::new(2, OBS_DIM);
     e.reset(3, &mut b.obs);
     let zero = vec![0.0f32; 24];
     for k in 1..=5 {
@@ -179,7 +150,7 @@ fn time_limit_truncates_with_the_final_observation() {
 
 fn rollout(seed: u64, noisy: bool) -> (Vec<f32>, Vec<f32>) {
     let mut e = env(6, noisy);
-    let mut b = Bufs::new(6);
+    let mut b = Bufs::new(6, OBS_DIM);
     e.reset(seed, &mut b.obs);
     let mut rewards = Vec::new();
     let mut x = 0.1f32;
@@ -209,7 +180,7 @@ fn runs_are_deterministic_for_a_seed() {
 #[test]
 fn a_non_finite_state_resets_that_robot_only() {
     let mut e = env(3, false);
-    let mut b = Bufs::new(3);
+    let mut b = Bufs::new(3, OBS_DIM);
     e.reset(4, &mut b.obs);
     e.robots_mut()[1].sim.v[7] = f64::NAN;
     let zero = vec![0.0f32; 36];
@@ -227,7 +198,7 @@ fn per_term_sums_add_up_to_the_reward() {
     c.env.num_envs = 4;
     c.rewards.only_positive = false;
     let mut e = AnymalEnv::new(c, Arc::new(Locomotion), true).unwrap();
-    let mut b = Bufs::new(4);
+    let mut b = Bufs::new(4, OBS_DIM);
     e.reset(6, &mut b.obs);
     let _ = e.take_term_sums();
     let mut total = 0.0f64;
@@ -251,7 +222,7 @@ fn only_positive_rewards_clip_each_step_but_keep_the_termination_cost() {
     let mut e = env(4, true);
     assert!(e.ctx().config.rewards.only_positive, "default");
     let term = e.ctx().config.rewards.termination;
-    let mut b = Bufs::new(4);
+    let mut b = Bufs::new(4, OBS_DIM);
     e.reset(7, &mut b.obs);
     // Large actions: costly steps, and robots that fall.
     let a: Vec<f32> = (0..48)
@@ -284,7 +255,7 @@ fn only_positive_rewards_clip_each_step_but_keep_the_termination_cost() {
 fn tracking_reward_is_full_when_the_robot_moves_as_commanded() {
     use anymal::task::{Task, Term};
     let mut e = env(1, false);
-    let mut b = Bufs::new(1);
+    let mut b = Bufs::new(1, OBS_DIM);
     e.reset(8, &mut b.obs);
     let dt = e.ctx().dt();
     let w = e.ctx().config.rewards.clone();
@@ -326,7 +297,7 @@ fn seed_formulas_give_the_hand_computed_terms() {
     c.rewards.low_height = 0.6;
     let mut e = AnymalEnv::new(c, Arc::new(Locomotion), false).unwrap();
     e.set_curriculum(0.7);
-    let mut b = Bufs::new(2);
+    let mut b = Bufs::new(2, OBS_DIM);
     e.reset(11, &mut b.obs);
     let k = |x: f64| 1.0 / (x.exp() + 2.0 + (-x).exp());
     let d_phi = |a: f64, b: f64| {

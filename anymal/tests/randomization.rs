@@ -10,40 +10,11 @@ use anymal::env::AnymalEnv;
 use anymal::locomotion::{Locomotion, OBS_DIM};
 use anymal::randomization::push_period_steps;
 use contact::ContactKind;
-use rl::env::{StepBuffers, VecEnv};
+use rl::env::VecEnv;
 use std::sync::Arc;
 
-struct Bufs {
-    obs: Vec<f32>,
-    final_obs: Vec<f32>,
-    rewards: Vec<f32>,
-    term: Vec<bool>,
-    trunc: Vec<bool>,
-}
-
-impl Bufs {
-    fn new(n: usize) -> Self {
-        Self {
-            obs: vec![0.0; n * OBS_DIM],
-            final_obs: vec![0.0; n * OBS_DIM],
-            rewards: vec![0.0; n],
-            term: vec![false; n],
-            trunc: vec![false; n],
-        }
-    }
-    fn step(&mut self, env: &mut AnymalEnv, actions: &[f32]) {
-        env.step(
-            actions,
-            StepBuffers {
-                obs: &mut self.obs,
-                rewards: &mut self.rewards,
-                terminated: &mut self.term,
-                truncated: &mut self.trunc,
-                final_obs: &mut self.final_obs,
-            },
-        );
-    }
-}
+mod common;
+use common::Bufs;
 
 fn config(n: usize, enabled: bool) -> Config {
     let mut c = Config::default();
@@ -60,7 +31,7 @@ fn env(c: Config) -> AnymalEnv {
 fn friction_and_mass_are_drawn_in_range_and_reach_the_physics() {
     let n = 6;
     let mut e = env(config(n, true));
-    let mut b = Bufs::new(n);
+    let mut b = Bufs::new(n, OBS_DIM);
     e.reset(3, &mut b.obs);
     let shared = &e.ctx().shared;
     let base = shared.robot.base_joint();
@@ -113,7 +84,7 @@ fn added_mass_is_what_the_dynamics_carry_and_zero_restores_the_model_exactly() {
     let mut c = config(n, false);
     c.env.episode_s = 100.0;
     let mut e = env(c);
-    let mut b = Bufs::new(n);
+    let mut b = Bufs::new(n, OBS_DIM);
     e.reset(1, &mut b.obs);
     let kg = [12.0, 0.0];
     {
@@ -188,8 +159,8 @@ fn pushes_set_the_horizontal_base_velocity_every_interval_and_only_then() {
     assert_eq!(period, 10);
     let mut e = env(c);
     let mut q = env(quiet);
-    let mut b = Bufs::new(n);
-    let mut bq = Bufs::new(n);
+    let mut b = Bufs::new(n, OBS_DIM);
+    let mut bq = Bufs::new(n, OBS_DIM);
     e.reset(7, &mut b.obs);
     q.reset(7, &mut bq.obs);
     let zero = vec![0.0f32; n * 12];
@@ -224,7 +195,7 @@ fn disabled_randomisation_changes_nothing_and_enabled_keeps_the_starts() {
     let n = 4;
     let rollout = |c: Config| {
         let mut e = env(c);
-        let mut b = Bufs::new(n);
+        let mut b = Bufs::new(n, OBS_DIM);
         e.reset(11, &mut b.obs);
         let mut out = b.obs.clone();
         let a: Vec<f32> = (0..n * 12).map(|k| (0.3 * k as f32).sin()).collect();

@@ -14,7 +14,7 @@ use anymal::recovery::{
 };
 use anymal::robot::{NOMINAL_JOINTS, SITTING_JOINTS};
 use anymal::task::{EpisodeMetrics, Hold, Term, Terms};
-use rl::env::{StepBuffers, VecEnv};
+use rl::env::VecEnv;
 
 fn env(kind: TaskKind, n: usize) -> AnymalEnv {
     let mut c = Config::for_task(kind);
@@ -23,37 +23,8 @@ fn env(kind: TaskKind, n: usize) -> AnymalEnv {
     AnymalEnv::new(c, task, false).unwrap()
 }
 
-struct Bufs {
-    obs: Vec<f32>,
-    final_obs: Vec<f32>,
-    rewards: Vec<f32>,
-    term: Vec<bool>,
-    trunc: Vec<bool>,
-}
-
-impl Bufs {
-    fn new(n: usize, od: usize) -> Self {
-        Self {
-            obs: vec![0.0; n * od],
-            final_obs: vec![0.0; n * od],
-            rewards: vec![0.0; n],
-            term: vec![false; n],
-            trunc: vec![false; n],
-        }
-    }
-    fn step(&mut self, env: &mut AnymalEnv, actions: &[f32]) {
-        env.step(
-            actions,
-            StepBuffers {
-                obs: &mut self.obs,
-                rewards: &mut self.rewards,
-                terminated: &mut self.term,
-                truncated: &mut self.trunc,
-                final_obs: &mut self.final_obs,
-            },
-        );
-    }
-}
+mod common;
+use common::Bufs;
 
 /// Checks the Table 1 blocks of an observation starting at `k0`: gravity, (linear velocity),
 /// angular velocity, joint positions (minus the nominal stance), joint velocities, the two

@@ -11,7 +11,7 @@ use anymal::estimator::{self, HeightEstimator};
 use anymal::robot::{NJ, NOMINAL_JOINTS};
 use anymal::selector::{Behavior, Selector, OBS_DIM};
 use anymal::task::Task;
-use rl::env::{StepBuffers, VecEnv};
+use rl::env::VecEnv;
 use std::sync::Arc;
 
 fn config(n: usize) -> Config {
@@ -26,37 +26,8 @@ fn env(c: &Config, noisy: bool) -> (AnymalEnv, Arc<Selector>) {
     (AnymalEnv::new(c.clone(), task, noisy).unwrap(), sel)
 }
 
-struct Bufs {
-    obs: Vec<f32>,
-    final_obs: Vec<f32>,
-    rewards: Vec<f32>,
-    term: Vec<bool>,
-    trunc: Vec<bool>,
-}
-
-impl Bufs {
-    fn new(n: usize) -> Self {
-        Self {
-            obs: vec![0.0; n * OBS_DIM],
-            final_obs: vec![0.0; n * OBS_DIM],
-            rewards: vec![0.0; n],
-            term: vec![false; n],
-            trunc: vec![false; n],
-        }
-    }
-    fn step(&mut self, env: &mut AnymalEnv, actions: &[f32]) {
-        env.step(
-            actions,
-            StepBuffers {
-                obs: &mut self.obs,
-                rewards: &mut self.rewards,
-                terminated: &mut self.term,
-                truncated: &mut self.trunc,
-                final_obs: &mut self.final_obs,
-            },
-        );
-    }
-}
+mod common;
+use common::Bufs;
 
 fn close(a: f32, b: f64, what: &str) {
     assert!((a as f64 - b).abs() < 1e-5, "{what}: {a} vs {b}");
@@ -109,7 +80,7 @@ fn the_observation_is_the_locomotion_row_and_the_previous_choice() {
     let c = config(3);
     let (mut e, _) = env(&c, false);
     assert_eq!((e.obs_dim(), e.action_dim()), (100, 1));
-    let mut b = Bufs::new(3);
+    let mut b = Bufs::new(3, OBS_DIM);
     e.reset(5, &mut b.obs);
     for i in 0..3 {
         check_layout(&e, &b.obs[i * OBS_DIM..(i + 1) * OBS_DIM], i);
@@ -133,7 +104,7 @@ fn the_estimate_replaces_the_true_height_after_the_warm_up_and_always_outside_tr
     let mut c = config(2);
     c.selector.estimator.warmup_iterations = 3;
     let (mut e, _) = env(&c, false);
-    let mut b = Bufs::new(2);
+    let mut b = Bufs::new(2, OBS_DIM);
     e.on_iteration(1);
     e.reset(3, &mut b.obs);
     for it in [1u64, 2, 3, 4, 9] {
@@ -174,7 +145,7 @@ fn the_estimate_replaces_the_true_height_after_the_warm_up_and_always_outside_tr
 fn the_chosen_frozen_behaviour_sets_the_joint_targets() {
     let c = config(1);
     let (mut e, sel) = env(&c, false);
-    let mut b = Bufs::new(1);
+    let mut b = Bufs::new(1, OBS_DIM);
     e.reset(8, &mut b.obs);
     b.step(&mut e, &[1.0]);
     let dir = anymal::selector::policies_dir(&c.selector);
@@ -220,7 +191,7 @@ fn the_replay_memory_keeps_the_newest_true_pairs_and_none_from_before_a_reset() 
     c.selector.estimator.replay_per_robot = 8;
     c.selector.push.interval_s = 0.0;
     let (mut e, _) = env(&c, false);
-    let mut b = Bufs::new(2);
+    let mut b = Bufs::new(2, OBS_DIM);
     e.on_iteration(1);
     e.reset(4, &mut b.obs);
     let mut resets = 0;
