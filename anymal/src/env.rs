@@ -185,8 +185,8 @@ impl AnymalEnv {
         };
         if !matches!(terrain, Terrain::Flat) {
             // A shape against a height field meets several triangles (up to 16 contacts each,
-            // `contact::heightfield_contacts`): preallocate for them, so that the step does
-            // not grow its buffers (anymal/tests/alloc_rough.rs).
+            // `contact::heightfield_contacts`; a box lying on the field gets one per triangle
+            // under it): room for them, since contacts beyond the capacity are dropped.
             settings.max_contacts = settings.max_contacts.max(192);
         }
         let mut shared = SimShared::new(

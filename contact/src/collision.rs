@@ -243,8 +243,6 @@ pub struct HeightFieldGround {
     ny: usize,
     center: [f64; 2],
     size: [f64; 2],
-    /// The heights as given (row-major, `ny` rows of `nx`), for the broad phase.
-    heights: Vec<f64>,
 }
 
 impl HeightFieldGround {
@@ -308,7 +306,6 @@ impl HeightFieldGround {
             ny,
             center,
             size,
-            heights: heights.to_vec(),
         })
     }
 
@@ -333,10 +330,14 @@ impl HeightFieldGround {
         }
         let (ix0, ix1) = (fx0.max(0.0) as usize, fx1.min(mx) as usize);
         let (iy0, iy1) = (fy0.max(0.0) as usize, fy1.min(my) as usize);
+        // parry's heights, column-major: column `ix`, row `ny - 1 - iy` (see `new`), so the
+        // samples of one `ix` between `iy0` and `iy1` are contiguous.
+        let h = self.field.heights();
+        let (r0, r1) = (self.ny - 1 - iy1, self.ny - 1 - iy0);
         let mut top = f64::NEG_INFINITY;
-        for iy in iy0..=iy1 {
-            for &h in &self.heights[iy * self.nx + ix0..=iy * self.nx + ix1] {
-                top = top.max(h);
+        for ix in ix0..=ix1 {
+            for &v in &h.data()[h.flat_index(r0, ix)..=h.flat_index(r1, ix)] {
+                top = top.max(v);
             }
         }
         Some(top)

@@ -934,14 +934,22 @@ fn parse_push(s: &str) -> Result<anymal::record::Push> {
     })
 }
 
+/// `--config FILE` of `play` and `eval`: the file merged over the run's configuration, for
+/// that command only.
+fn apply_overrides(src: &mut Source, path: &Path) -> Result<()> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("cannot read config file {}", path.display()))?;
+    src.config = src
+        .config
+        .with_overrides(&text, &path.display().to_string())?;
+    Ok(())
+}
+
 /// `anymal play`.
 pub fn play(a: PlayArgs) -> Result<()> {
     let mut src = resolve_or_shipped(a.source.as_deref(), a.task.as_deref())?;
     if let Some(p) = &a.config {
-        // Overrides for playing only: the file merged over the run's configuration.
-        let text = std::fs::read_to_string(p)
-            .with_context(|| format!("cannot read config file {}", p.display()))?;
-        src.config = src.config.with_overrides(&text, &p.display().to_string())?;
+        apply_overrides(&mut src, p)?;
     }
     let push = a.push.as_deref().map(parse_push).transpose()?;
     if push.is_some() && src.config.task == TaskKind::BehaviorSelector {
@@ -1009,10 +1017,7 @@ pub fn play(a: PlayArgs) -> Result<()> {
 pub fn eval(a: EvalArgs) -> Result<()> {
     let mut src = resolve_or_shipped(a.source.as_deref(), a.task.as_deref())?;
     if let Some(p) = &a.config {
-        // Overrides for evaluation only: the file merged over the run's configuration.
-        let text = std::fs::read_to_string(p)
-            .with_context(|| format!("cannot read config file {}", p.display()))?;
-        src.config = src.config.with_overrides(&text, &p.display().to_string())?;
+        apply_overrides(&mut src, p)?;
     }
     if let Some(m) = &a.actuator {
         src.config.actuator = super::actuator_named(m)?;
