@@ -40,17 +40,18 @@ impl TaskKind {
         }
     }
 
+    /// Every task, in the order `--help` lists them.
+    pub const ALL: [TaskKind; 5] = [
+        TaskKind::Locomotion,
+        TaskKind::LocomotionRough,
+        TaskKind::SelfRighting,
+        TaskKind::StandUp,
+        TaskKind::BehaviorSelector,
+    ];
+
     /// Parses a task name.
     pub fn parse(s: &str) -> Option<Self> {
-        [
-            TaskKind::Locomotion,
-            TaskKind::SelfRighting,
-            TaskKind::StandUp,
-            TaskKind::BehaviorSelector,
-            TaskKind::LocomotionRough,
-        ]
-        .into_iter()
-        .find(|t| t.name() == s)
+        Self::ALL.into_iter().find(|t| t.name() == s)
     }
 }
 
@@ -1137,8 +1138,20 @@ impl Config {
                 // The warm-started actor waits while the fresh critic learns its values (a
                 // random critic's advantages would undo the flat-ground gait first).
                 c.train.actor_warmup_iterations = 20;
-                // About 25 M steps, 40 minutes on 2 threads.
-                c.train.max_iterations = 1000;
+                // The flat policy's exploration noise is already tuned: no entropy bonus (with
+                // 0.005 its standard deviation rose from 0.45 to 0.56 in 400 iterations while
+                // the tracking error doubled; docs/results.md).
+                c.train.ppo.entropy_coef = 0.0;
+                // legged_gym's episodes of 20 s with commands held 10 s: a robot that walks
+                // where it is told has the time to cross half a tile and be promoted.
+                c.env.episode_s = 20.0;
+                c.env.stagger_episodes = true;
+                c.commands.resample_s = 10.0;
+                // Every robot starts on the easiest row and climbs as it succeeds: started on
+                // rows 0-3, the flat gait fell on most of them and learned to stand first.
+                c.rough.levels.initial_max_level = 0;
+                // legged_gym's 1500 iterations: 36.9 M steps, about 55 minutes on 2 threads.
+                c.train.max_iterations = 1500;
             }
             TaskKind::BehaviorSelector => {
                 // Episodes long enough to right, stand and walk on (recovery is judged at 5 s),

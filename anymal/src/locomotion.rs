@@ -332,17 +332,26 @@ impl Task for Locomotion {
     /// pushes the robot when the randomisation's push interval has elapsed
     /// ([`crate::randomization::maybe_push`]).
     fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
-        let outcome = judge(self, ctx, r);
-        let dt = ctx.dt();
-        let contact = r.sim.summary.foot_contact;
-        r.gait.update(&contact, dt);
-        r.tick_command(&ctx.config, dt);
-        crate::randomization::maybe_push(ctx, r);
-        outcome
+        evaluate_walking(self, ctx, r)
     }
 
     fn terminated(&self, ctx: &TaskCtx, r: &RobotState) -> bool {
         let s = &r.sim.summary;
         s.base_contact || s.thigh_contact || r.sim.kin.height < ctx.config.env.min_base_height
     }
+}
+
+/// The control step's judgement of a walking task (locomotion, and the rough-terrain task with
+/// its own termination): [`judge`] with `task`'s termination and reward, then the gait memory
+/// (after the reward, which reads the swing duration), the command (after the metrics, which
+/// read it), and a push when the randomisation's push interval has elapsed
+/// ([`crate::randomization::maybe_push`]).
+pub fn evaluate_walking<T: Task + ?Sized>(task: &T, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
+    let outcome = judge(task, ctx, r);
+    let dt = ctx.dt();
+    let contact = r.sim.summary.foot_contact;
+    r.gait.update(&contact, dt);
+    r.tick_command(&ctx.config, dt);
+    crate::randomization::maybe_push(ctx, r);
+    outcome
 }

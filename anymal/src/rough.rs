@@ -365,22 +365,27 @@ impl Task for RoughLocomotion {
         );
     }
 
-    fn terminated(&self, ctx: &TaskCtx, r: &RobotState) -> bool {
-        Locomotion.terminated(ctx, r)
+    /// A fall is the base touching the ground (legged_gym's ANYmal C rule on rough terrain).
+    /// Hips, thighs and shanks that brush a stair edge or an obstacle do not end the episode
+    /// as they do on flat ground; they pay the body-impulse cost. Nor does the height: the
+    /// ground under the base is a stair's tread or an obstacle's top, not the ground the feet
+    /// stand on.
+    fn terminated(&self, _ctx: &TaskCtx, r: &RobotState) -> bool {
+        r.sim.summary.base_contact
     }
 
     fn reward(&self, ctx: &TaskCtx, r: &RobotState, terminated: bool, terms: &mut Terms) -> f64 {
         Locomotion.reward(ctx, r, terminated, terms)
     }
 
-    /// Locomotion's judgement of the step, and the displacement the command asked for (read
+    /// Locomotion's judgement of the step (with this task's termination), and the displacement the command asked for (read
     /// before the command may be resampled).
     fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
         let (s, c) = r.sim.kin.yaw.sin_cos();
         let (vx, vy, dt) = (r.command[0], r.command[1], ctx.dt());
         r.terrain.commanded[0] += (c * vx - s * vy) * dt;
         r.terrain.commanded[1] += (s * vx + c * vy) * dt;
-        Locomotion.evaluate(ctx, r)
+        crate::locomotion::evaluate_walking(self, ctx, r)
     }
 
     fn log_scalars(&self, robots: &mut [RobotState], out: &mut rl::env::Scalars) {

@@ -183,7 +183,10 @@ fn train_play_eval_plot_export() {
         &anymal(&["train", "--config", "broken.toml"], &dir),
         "broken.toml",
     );
-    fails_with(&anymal(&["train", "--task", "dance"], &dir), "unknown task");
+    fails_with(
+        &anymal(&["train", "--task", "dance"], &dir),
+        "unknown task `dance`; expected one of: locomotion, locomotion-rough, self-righting",
+    );
     fails_with(&anymal(&["eval", "nowhere"], &dir), "does not exist");
     fails_with(
         &anymal(&["play", "run", "--command", "1,2"], &dir),

@@ -16,6 +16,9 @@ fn config(n: usize) -> Config {
     let mut c = Config::for_task(TaskKind::LocomotionRough);
     c.env.num_envs = n;
     c.train.threads = 1;
+    // Robots on rows 0-3 (the defaults start every robot on row 0), episodes of one length.
+    c.rough.levels.initial_max_level = 3;
+    c.env.stagger_episodes = false;
     c.terrain = TerrainConfig::Field(FieldConfig {
         rows: 4,
         cols: 4,
@@ -168,6 +171,44 @@ fn the_commanded_distance_is_integrated_and_episodes_end_at_the_time_limit() {
         e.robots()[0].terrain.commanded,
         [0.0; 2],
         "a new episode starts"
+    );
+}
+
+#[test]
+fn only_the_base_touching_the_ground_is_a_fall_on_rough_terrain() {
+    let c = config(1);
+    let (mut e, task) = env(&c, true);
+    let mut obs = vec![0.0; e.obs_dim()];
+    e.reset(5, &mut obs);
+    let ctx = e.ctx();
+    let standing = e.robots()[0].clone();
+    // Judged through `evaluate`, the path the environment's step takes, with the contact
+    // summary of a robot whose thigh brushes a stair edge, of one whose base sits low over
+    // a step's tread, and of one whose base touches the ground.
+    let judged = |edit: &dyn Fn(&mut anymal::task::RobotState)| {
+        let mut rough = standing.clone();
+        edit(&mut rough);
+        let mut flat = rough.clone();
+        (
+            task.evaluate(ctx, &mut rough).terminated,
+            Locomotion.evaluate(ctx, &mut flat).terminated,
+        )
+    };
+    assert_eq!(judged(&|_| {}), (false, false), "standing");
+    assert_eq!(
+        judged(&|r| r.sim.summary.thigh_contact = true),
+        (false, true),
+        "a thigh on a stair edge ends only the flat task's episode"
+    );
+    assert_eq!(
+        judged(&|r| r.sim.kin.height = 0.2),
+        (false, true),
+        "the base low over the ground beneath it"
+    );
+    assert_eq!(
+        judged(&|r| r.sim.summary.base_contact = true),
+        (true, true),
+        "the base on the ground is a fall on both"
     );
 }
 

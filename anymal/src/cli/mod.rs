@@ -49,7 +49,7 @@ stopped (also after a crash or SIGKILL, from the last checkpoint). Exit code 2: 
 /// Options of `config`.
 #[derive(Debug, clap::Args)]
 pub struct ConfigArgs {
-    /// Task whose embedded defaults to print: locomotion, self-righting, stand-up or behavior-selector.
+    /// Task whose embedded defaults to print: locomotion, locomotion-rough, self-righting, stand-up or behavior-selector.
     #[arg(long)]
     pub task: Option<String>,
     /// Print the configuration reference of docs/config.md instead (every task's defaults,
@@ -61,7 +61,7 @@ pub struct ConfigArgs {
 /// Options of `train`.
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
-    /// Task to train, with its embedded defaults: locomotion, self-righting, stand-up or behavior-selector.
+    /// Task to train, with its embedded defaults: locomotion, locomotion-rough, self-righting, stand-up or behavior-selector.
     #[arg(long)]
     pub task: Option<String>,
     /// TOML file overriding any configuration field (unknown fields are rejected).
@@ -118,7 +118,7 @@ pub struct PlayArgs {
     /// --task, from the repository's policies/).
     pub source: Option<PathBuf>,
     /// Task of the shipped policy to play when no source is given (locomotion,
-    /// self-righting, stand-up, behavior-selector); with a source, checked against the
+    /// locomotion-rough, self-righting, stand-up, behavior-selector); with a source, checked against the
     /// source's task.
     #[arg(long, value_name = "TASK")]
     pub task: Option<String>,
@@ -156,7 +156,7 @@ pub struct EvalArgs {
     /// --task, from the repository's policies/).
     pub source: Option<PathBuf>,
     /// Task of the shipped policy to evaluate when no source is given (locomotion,
-    /// self-righting, stand-up, behavior-selector); with a source, checked against the
+    /// locomotion-rough, self-righting, stand-up, behavior-selector); with a source, checked against the
     /// source's task.
     #[arg(long, value_name = "TASK")]
     pub task: Option<String>,
@@ -239,7 +239,8 @@ pub fn parse_command(s: &str) -> Result<[f64; 3]> {
 /// Parses a task name.
 pub fn parse_task(s: &str) -> Result<TaskKind> {
     TaskKind::parse(s).with_context(|| {
-        format!("unknown task `{s}`; expected one of: locomotion, self-righting, stand-up")
+        let names: Vec<&str> = TaskKind::ALL.iter().map(|t| t.name()).collect();
+        format!("unknown task `{s}`; expected one of: {}", names.join(", "))
     })
 }
 
