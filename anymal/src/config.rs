@@ -1150,8 +1150,9 @@ impl Config {
                 // Every robot starts on the easiest row and climbs as it succeeds: started on
                 // rows 0-3, the flat gait fell on most of them and learned to stand first.
                 c.rough.levels.initial_max_level = 0;
-                // legged_gym's 1500 iterations: 36.9 M steps, about 55 minutes on 2 threads.
-                c.train.max_iterations = 1500;
+                // 24.6 M steps, about an hour on 2 threads (legged_gym runs 1500 iterations of
+                // 4096 robots: 147 M steps).
+                c.train.max_iterations = 1000;
             }
             TaskKind::BehaviorSelector => {
                 // Episodes long enough to right, stand and walk on (recovery is judged at 5 s),

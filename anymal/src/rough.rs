@@ -250,6 +250,17 @@ pub fn warm_start_policy(
     Ok(Some((file, policy)))
 }
 
+/// Base height over the ground the feet stand on: the base's z less the mean of the terrain
+/// heights under the four feet (m).
+pub fn height_over_feet_ground(r: &RobotState) -> f64 {
+    let k = &r.sim.kin;
+    let ground = (0..crate::robot::NLEGS)
+        .map(|l| k.foot_pos[l][2] - k.foot_height[l])
+        .sum::<f64>()
+        / crate::robot::NLEGS as f64;
+    k.base_pos[2] - ground
+}
+
 /// The rough-terrain locomotion task.
 #[derive(Clone, Debug)]
 pub struct RoughLocomotion {
@@ -365,13 +376,14 @@ impl Task for RoughLocomotion {
         );
     }
 
-    /// A fall is the base touching the ground (legged_gym's ANYmal C rule on rough terrain).
-    /// Hips, thighs and shanks that brush a stair edge or an obstacle do not end the episode
-    /// as they do on flat ground; they pay the body-impulse cost. Nor does the height: the
-    /// ground under the base is a stair's tread or an obstacle's top, not the ground the feet
-    /// stand on.
-    fn terminated(&self, _ctx: &TaskCtx, r: &RobotState) -> bool {
-        r.sim.summary.base_contact
+    /// A fall is the base touching the ground (legged_gym's ANYmal C rule on rough terrain),
+    /// or the base lower than `env.min_base_height` over the ground the feet stand on (the
+    /// mean of the terrain heights under the four feet): a robot resting on its knees. Hips,
+    /// thighs and shanks that brush a stair edge or an obstacle do not end the episode as they
+    /// do on flat ground (they pay the body-impulse cost), and the height is not taken over the
+    /// ground under the base, which on stairs is a tread above or below the feet.
+    fn terminated(&self, ctx: &TaskCtx, r: &RobotState) -> bool {
+        r.sim.summary.base_contact || height_over_feet_ground(r) < ctx.config.env.min_base_height
     }
 
     fn reward(&self, ctx: &TaskCtx, r: &RobotState, terminated: bool, terms: &mut Terms) -> f64 {

@@ -203,7 +203,17 @@ fn only_the_base_touching_the_ground_is_a_fall_on_rough_terrain() {
     assert_eq!(
         judged(&|r| r.sim.kin.height = 0.2),
         (false, true),
-        "the base low over the ground beneath it"
+        "the base low over a step's tread beneath it, the feet on the step below"
+    );
+    let over_feet = anymal::rough::height_over_feet_ground(&standing);
+    assert!((0.4..0.7).contains(&over_feet), "standing: {over_feet} m");
+    assert_eq!(
+        judged(&|r| {
+            r.sim.kin.base_pos[2] -= over_feet - 0.3;
+            r.sim.kin.height -= over_feet - 0.3;
+        }),
+        (true, true),
+        "the base 0.3 m over the ground the feet stand on: on its knees"
     );
     assert_eq!(
         judged(&|r| r.sim.summary.base_contact = true),
