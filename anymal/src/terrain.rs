@@ -171,7 +171,10 @@ pub struct FieldConfig {
     /// Grid spacing (m); at most `step_width / 2` (so that every step holds samples).
     #[schemars(extend("range" = "(0, 100]", "unit" = "m"))]
     pub resolution: f64,
-    /// Width of the flat margin around the tiles (m).
+    /// Width of the flat margin around the tiles (m). Beyond it there is no ground: a robot
+    /// that walks off the field falls. legged_gym's 25 m keeps a robot that starts on an edge
+    /// tile (4 m from the tiles' edge) on the ground for 24 m at 1.2 m/s for 20 s, whichever
+    /// way it is sent.
     #[schemars(extend("range" = "[0, 1000]", "unit" = "m"))]
     pub border: f64,
     /// Seed of the noise and the obstacles.
@@ -209,14 +212,14 @@ pub struct FieldConfig {
 
 impl Default for FieldConfig {
     /// legged_gym's rough-terrain field with its ANYmal C values: 10 x 10 tiles of 8 m at
-    /// 0.1 m with a 4 m border (an 88 m square).
+    /// 0.1 m with a 25 m border (a 130 m square).
     fn default() -> Self {
         FieldConfig {
             rows: 10,
             cols: 10,
             tile_size: 8.0,
             resolution: 0.1,
-            border: 4.0,
+            border: 25.0,
             seed: 0,
             proportions: [0.1, 0.1, 0.35, 0.25, 0.2],
             difficulty: [0.0, 1.0],
@@ -1034,7 +1037,7 @@ mod tests {
         use TileKind::*;
         let (t, l) = field(FieldConfig::default());
         let (n, h, _) = samples(&t);
-        assert_eq!((n, l.side, h), (881, 88.0, 0.1));
+        assert_eq!((n, l.side, h), (1301, 130.0, 0.1));
         assert_eq!(l.origin, [-40.0, -40.0]);
         assert!(t.ground(0.8).is_ok());
         assert!(Terrain::Flat.field_layout().is_none());
@@ -1071,6 +1074,7 @@ mod tests {
         for cols in [1, 3, 7, 20, 33, 47] {
             let c = FieldConfig {
                 cols,
+                border: 4.0,
                 ..FieldConfig::default()
             };
             let l = c.layout().unwrap();
@@ -1083,6 +1087,7 @@ mod tests {
         let l2 = FieldConfig {
             cols: 4,
             proportions: [2.0, 0.0, 0.0, 0.0, 2.0],
+            border: 4.0,
             ..FieldConfig::default()
         }
         .layout()
@@ -1104,12 +1109,14 @@ mod tests {
         let one = FieldConfig {
             rows: 1,
             difficulty: [0.3, 0.8],
+            border: 4.0,
             ..FieldConfig::default()
         };
         assert_eq!(one.layout().unwrap().difficulties, vec![0.3]);
         let three = FieldConfig {
             rows: 3,
             difficulty: [0.2, 0.6],
+            border: 4.0,
             ..FieldConfig::default()
         };
         let d = three.layout().unwrap().difficulties;
@@ -1208,7 +1215,10 @@ mod tests {
 
     #[test]
     fn rough_slopes_stay_within_the_noise_of_the_pyramid() {
-        let c = FieldConfig::single(TileKind::RoughSlope, 0.5);
+        let c = FieldConfig {
+            border: 4.0,
+            ..FieldConfig::single(TileKind::RoughSlope, 0.5)
+        };
         let (t, l) = field(c.clone());
         let (n, h, heights) = samples(&t);
         let tan = 0.2f64.tan();
@@ -1251,7 +1261,10 @@ mod tests {
 
     #[test]
     fn obstacles_are_seeded_blocks_around_a_flat_platform() {
-        let c = FieldConfig::single(TileKind::Obstacles, 1.0);
+        let c = FieldConfig {
+            border: 4.0,
+            ..FieldConfig::single(TileKind::Obstacles, 1.0)
+        };
         let (t, l) = field(c.clone());
         let (n, h, heights) = samples(&t);
         let (mut up, mut down) = (0, 0);

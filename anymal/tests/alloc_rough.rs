@@ -46,6 +46,8 @@ fn run() {
     let mut actions = vec![0.0f32; n * 12];
     let mut resets = 0;
     let mut counted_from = 0;
+    // The steps that allocated (capacity reserved up front: recording them allocates nothing).
+    let mut allocating_steps: Vec<(usize, usize)> = Vec::with_capacity(300);
     for k in 0..WARM + 300 {
         for a in actions.iter_mut() {
             x = (x * 3.9 + 0.17).fract();
@@ -54,10 +56,18 @@ fn run() {
         if k == WARM {
             counted_from = total_allocations();
         }
+        let before = total_allocations();
         b.step(&mut env, &actions);
+        let made = total_allocations() - before;
+        if k >= WARM && made > 0 {
+            allocating_steps.push((k - WARM, made));
+        }
         resets += b.term.iter().chain(&b.trunc).filter(|x| **x).count();
     }
     let allocations = total_allocations() - counted_from;
     assert!(resets > 20, "resets happened while counting ({resets})");
-    assert_eq!(allocations, 0, "allocations during 300 rough-terrain steps");
+    assert_eq!(
+        allocations, 0,
+        "allocations during 300 rough-terrain steps (step, count): {allocating_steps:?}"
+    );
 }

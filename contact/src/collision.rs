@@ -952,13 +952,65 @@ fn primed_epa() -> (VoronoiSimplex, EPA) {
     );
     let cylinder = Cylinder::new(0.3, 0.2);
     let cuboid = Cuboid::new(PVec::new(0.3, 0.1, 0.2));
-    for k in 0..24 {
-        let tilt = 0.13 * k as f64;
-        let rot = Rotation::from_scaled_axis(PVec::new(tilt, 0.7 * tilt, 0.3));
-        let pose = Pose::from_parts(PVec::new(0.01 * k as f64, -0.05, 0.02), rot);
-        let shapes: [&dyn SupportMap; 2] = [&cylinder, &cuboid];
-        for g in shapes {
-            let _ = triangle_support_map_contact(&tri, &pose, g, 0.0, &mut simplex, &mut epa);
+    // A leg's capsule (ANYmal's shanks and thighs), also sunk deep: robots that lie on
+    // their legs on a height field press them farther in than a foot or a base ever goes.
+    let capsule = Capsule::new_z(0.15, 0.05);
+    // A leg lying along a triangle, sunk less than its radius: the flat configuration space
+    // obstacle makes EPA build its largest polytopes (hundreds of faces).
+    let legs = [Capsule::new_z(0.15, 0.05), Capsule::new_z(0.12, 0.04)];
+    for depth in [0.0, 0.01, 0.025, 0.04] {
+        for leg in &legs {
+            for a in 0..12 {
+                for tilt in [0.0, 0.05, 0.2] {
+                    let rot = Rotation::from_scaled_axis(PVec::new(tilt, 0.26 * a as f64, 0.0));
+                    let x = -0.5 + 0.09 * a as f64;
+                    let pose = Pose::from_parts(PVec::new(x, -depth, 0.0), rot);
+                    let _ =
+                        triangle_support_map_contact(&tri, &pose, leg, 0.0, &mut simplex, &mut epa);
+                }
+            }
+        }
+    }
+    // Large balls deep in a triangle: a smooth obstacle on which EPA runs to its limit of
+    // 100 iterations, so its buffers reach the size that limit allows.
+    for r in [0.5, 2.0, 8.0] {
+        let ball = Ball::new(r);
+        for depth in [0.1, 0.5] {
+            for k in 0..6 {
+                let pose = Pose::from_parts(
+                    PVec::new(0.1 * k as f64, r - depth, 0.05 * k as f64),
+                    Rotation::IDENTITY,
+                );
+                let _ =
+                    triangle_support_map_contact(&tri, &pose, &ball, 0.0, &mut simplex, &mut epa);
+            }
+        }
+    }
+    // Thin plates and discs parallel to a triangle: a new support point sees many faces at
+    // once, the widest silhouettes.
+    let plates: [&dyn SupportMap; 2] = [
+        &Cuboid::new(PVec::new(1.0, 0.01, 1.0)),
+        &Cylinder::new(0.01, 0.8),
+    ];
+    for g in plates {
+        for depth in [0.002, 0.005, 0.015] {
+            for k in 0..6 {
+                let rot =
+                    Rotation::from_scaled_axis(PVec::new(0.01 * k as f64, 0.3 * k as f64, 0.0));
+                let pose = Pose::from_parts(PVec::new(0.05 * k as f64, 0.01 - depth, 0.0), rot);
+                let _ = triangle_support_map_contact(&tri, &pose, g, 0.0, &mut simplex, &mut epa);
+            }
+        }
+    }
+    for depth in [0.05, 0.15, 0.3] {
+        for k in 0..24 {
+            let tilt = 0.13 * k as f64;
+            let rot = Rotation::from_scaled_axis(PVec::new(tilt, 0.7 * tilt, 0.3));
+            let pose = Pose::from_parts(PVec::new(0.01 * k as f64, -depth, 0.02), rot);
+            let shapes: [&dyn SupportMap; 3] = [&cylinder, &cuboid, &capsule];
+            for g in shapes {
+                let _ = triangle_support_map_contact(&tri, &pose, g, 0.0, &mut simplex, &mut epa);
+            }
         }
     }
     (simplex, epa)
