@@ -390,8 +390,8 @@ impl Task for RoughLocomotion {
         Locomotion.reward(ctx, r, terminated, terms)
     }
 
-    /// Locomotion's judgement of the step (with this task's termination), and the displacement the command asked for (read
-    /// before the command may be resampled).
+    /// Locomotion's judgement of the step (with this task's termination), and the
+    /// displacement the command asked for (read before the command may be resampled).
     fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
         let (s, c) = r.sim.kin.yaw.sin_cos();
         let (vx, vy, dt) = (r.command[0], r.command[1], ctx.dt());
