@@ -327,10 +327,7 @@ impl Task for Locomotion {
         clip_step_reward(w.only_positive, step) + terms[Term::Termination]
     }
 
-    /// Judges the step ([`judge`]), then updates the gait memory (after the reward, which
-    /// reads the swing duration) and the command (after the metrics, which read it), then
-    /// pushes the robot when the randomisation's push interval has elapsed
-    /// ([`crate::randomization::maybe_push`]).
+    /// [`evaluate_walking`] with this task's termination and reward.
     fn evaluate(&self, ctx: &TaskCtx, r: &mut RobotState) -> Outcome {
         evaluate_walking(self, ctx, r)
     }

@@ -1074,6 +1074,7 @@ mod tests {
         for cols in [1, 3, 7, 20, 33, 47] {
             let c = FieldConfig {
                 cols,
+                // 47 tiles and two 25 m borders at 0.1 m exceed MAX_SAMPLES_PER_SIDE.
                 border: 4.0,
                 ..FieldConfig::default()
             };
@@ -1087,7 +1088,6 @@ mod tests {
         let l2 = FieldConfig {
             cols: 4,
             proportions: [2.0, 0.0, 0.0, 0.0, 2.0],
-            border: 4.0,
             ..FieldConfig::default()
         }
         .layout()
@@ -1109,14 +1109,12 @@ mod tests {
         let one = FieldConfig {
             rows: 1,
             difficulty: [0.3, 0.8],
-            border: 4.0,
             ..FieldConfig::default()
         };
         assert_eq!(one.layout().unwrap().difficulties, vec![0.3]);
         let three = FieldConfig {
             rows: 3,
             difficulty: [0.2, 0.6],
-            border: 4.0,
             ..FieldConfig::default()
         };
         let d = three.layout().unwrap().difficulties;

@@ -45,16 +45,13 @@ fn run() {
     let mut x = 0.37f32;
     let mut actions = vec![0.0f32; n * 12];
     let mut resets = 0;
-    let mut counted_from = 0;
-    // The steps that allocated (capacity reserved up front: recording them allocates nothing).
+    // The counted steps that allocated, with their counts (capacity reserved up front:
+    // recording them allocates nothing).
     let mut allocating_steps: Vec<(usize, usize)> = Vec::with_capacity(300);
     for k in 0..WARM + 300 {
         for a in actions.iter_mut() {
             x = (x * 3.9 + 0.17).fract();
             *a = 3.0 * (2.0 * x - 1.0);
-        }
-        if k == WARM {
-            counted_from = total_allocations();
         }
         let before = total_allocations();
         b.step(&mut env, &actions);
@@ -64,7 +61,7 @@ fn run() {
         }
         resets += b.term.iter().chain(&b.trunc).filter(|x| **x).count();
     }
-    let allocations = total_allocations() - counted_from;
+    let allocations: usize = allocating_steps.iter().map(|s| s.1).sum();
     assert!(resets > 20, "resets happened while counting ({resets})");
     assert_eq!(
         allocations, 0,

@@ -175,7 +175,7 @@ fn the_commanded_distance_is_integrated_and_episodes_end_at_the_time_limit() {
 }
 
 #[test]
-fn only_the_base_touching_the_ground_is_a_fall_on_rough_terrain() {
+fn a_fall_on_rough_terrain_is_the_base_down_not_a_leg_on_an_edge() {
     let c = config(1);
     let (mut e, task) = env(&c, true);
     let mut obs = vec![0.0; e.obs_dim()];

@@ -950,39 +950,48 @@ fn primed_epa() -> (VoronoiSimplex, EPA) {
         PVec::new(1.0, 0.0, -0.5),
         PVec::new(0.0, 0.0, 1.0),
     );
+    let mut touch = |g: &dyn SupportMap, at: [f64; 3], axis: [f64; 3]| {
+        let pose = Pose::from_parts(PVec::from(at), Rotation::from_scaled_axis(PVec::from(axis)));
+        let _ = triangle_support_map_contact(&tri, &pose, g, 0.0, &mut simplex, &mut epa);
+    };
+    // Bodies sunk below the triangle's plane (y = 0) at a range of tilts.
     let cylinder = Cylinder::new(0.3, 0.2);
     let cuboid = Cuboid::new(PVec::new(0.3, 0.1, 0.2));
-    // A leg's capsule (ANYmal's shanks and thighs), also sunk deep: robots that lie on
-    // their legs on a height field press them farther in than a foot or a base ever goes.
-    let capsule = Capsule::new_z(0.15, 0.05);
-    // A leg lying along a triangle, sunk less than its radius: the flat configuration space
-    // obstacle makes EPA build its largest polytopes (hundreds of faces).
-    let legs = [Capsule::new_z(0.15, 0.05), Capsule::new_z(0.12, 0.04)];
+    let leg = Capsule::new_z(0.15, 0.05);
+    for depth in [0.05, 0.15, 0.3] {
+        for k in 0..24 {
+            let tilt = 0.13 * k as f64;
+            let shapes: [&dyn SupportMap; 3] = [&cylinder, &cuboid, &leg];
+            for g in shapes {
+                touch(g, [0.01 * k as f64, -depth, 0.02], [tilt, 0.7 * tilt, 0.3]);
+            }
+        }
+    }
+    // A leg (ANYmal's shanks and thighs) lying along a triangle, sunk less than its radius:
+    // the flat configuration-space obstacle makes EPA build polytopes of hundreds of faces.
     for depth in [0.0, 0.01, 0.025, 0.04] {
-        for leg in &legs {
+        for g in [Capsule::new_z(0.15, 0.05), Capsule::new_z(0.12, 0.04)] {
             for a in 0..12 {
                 for tilt in [0.0, 0.05, 0.2] {
-                    let rot = Rotation::from_scaled_axis(PVec::new(tilt, 0.26 * a as f64, 0.0));
-                    let x = -0.5 + 0.09 * a as f64;
-                    let pose = Pose::from_parts(PVec::new(x, -depth, 0.0), rot);
-                    let _ =
-                        triangle_support_map_contact(&tri, &pose, leg, 0.0, &mut simplex, &mut epa);
+                    touch(
+                        &g,
+                        [-0.5 + 0.09 * a as f64, -depth, 0.0],
+                        [tilt, 0.26 * a as f64, 0.0],
+                    );
                 }
             }
         }
     }
     // Large balls deep in a triangle: a smooth obstacle on which EPA runs to its limit of
-    // 100 iterations, so its buffers reach the size that limit allows.
+    // 100 iterations.
     for r in [0.5, 2.0, 8.0] {
-        let ball = Ball::new(r);
         for depth in [0.1, 0.5] {
             for k in 0..6 {
-                let pose = Pose::from_parts(
-                    PVec::new(0.1 * k as f64, r - depth, 0.05 * k as f64),
-                    Rotation::IDENTITY,
+                touch(
+                    &Ball::new(r),
+                    [0.1 * k as f64, r - depth, 0.05 * k as f64],
+                    [0.0; 3],
                 );
-                let _ =
-                    triangle_support_map_contact(&tri, &pose, &ball, 0.0, &mut simplex, &mut epa);
             }
         }
     }
@@ -995,21 +1004,11 @@ fn primed_epa() -> (VoronoiSimplex, EPA) {
     for g in plates {
         for depth in [0.002, 0.005, 0.015] {
             for k in 0..6 {
-                let rot =
-                    Rotation::from_scaled_axis(PVec::new(0.01 * k as f64, 0.3 * k as f64, 0.0));
-                let pose = Pose::from_parts(PVec::new(0.05 * k as f64, 0.01 - depth, 0.0), rot);
-                let _ = triangle_support_map_contact(&tri, &pose, g, 0.0, &mut simplex, &mut epa);
-            }
-        }
-    }
-    for depth in [0.05, 0.15, 0.3] {
-        for k in 0..24 {
-            let tilt = 0.13 * k as f64;
-            let rot = Rotation::from_scaled_axis(PVec::new(tilt, 0.7 * tilt, 0.3));
-            let pose = Pose::from_parts(PVec::new(0.01 * k as f64, -depth, 0.02), rot);
-            let shapes: [&dyn SupportMap; 3] = [&cylinder, &cuboid, &capsule];
-            for g in shapes {
-                let _ = triangle_support_map_contact(&tri, &pose, g, 0.0, &mut simplex, &mut epa);
+                touch(
+                    g,
+                    [0.05 * k as f64, 0.01 - depth, 0.0],
+                    [0.01 * k as f64, 0.3 * k as f64, 0.0],
+                );
             }
         }
     }
