@@ -551,6 +551,13 @@ pub struct SelfRightingConfig {
     pub costs: RecoveryCosts,
     /// The teacher cloned into the actor before PPO (`anymal::teacher`, docs/anymal.md).
     pub teacher: TeacherConfig,
+    /// Policy PPO starts from instead of the teacher's clone: the name of a shipped
+    /// self-righting policy (`policies/`), a policy file, or empty (the teacher, or a random
+    /// actor when the teacher is disabled). Its actor, action noise and observation
+    /// normalization are kept and the critic starts fresh (`train.actor_warmup_iterations`
+    /// train it alone first); a shipped one must have been trained with this run's drive.
+    /// Read only when a run starts (a resumed run continues from its checkpoint).
+    pub init_policy: String,
 }
 
 /// The self-righting teacher: a cross-entropy search of an open-loop roll program, cloned
@@ -634,6 +641,7 @@ impl Default for SelfRightingConfig {
             success: SuccessConfig::default(),
             costs: RecoveryCosts::default(),
             teacher: TeacherConfig::default(),
+            init_policy: String::new(),
         }
     }
 }

@@ -204,50 +204,22 @@ pub const WARM_START_MIN_VAR: f64 = 0.01;
 /// The policy a run of `config` starts from (`rough.warm_start`): `None` when empty; otherwise
 /// the shipped locomotion policy of that name (in [`crate::shipped::policies_dir`]) or the
 /// policy file at that path, checked to be a flat-ground locomotion policy for this run's
-/// observation prefix and actions, and, when shipped, trained with this run's drive.
+/// observation prefix and actions, and, when shipped, trained with this run's drive
+/// ([`crate::shipped::start_policy`]).
 pub fn warm_start_policy(
     config: &Config,
 ) -> Result<Option<(std::path::PathBuf, rl::policy::Policy)>, RoughError> {
-    let name = config.rough.warm_start.trim();
-    if name.is_empty() {
-        return Ok(None);
-    }
-    let err = |detail: String| RoughError {
-        field: "rough.warm_start",
-        detail,
-    };
-    let path = std::path::Path::new(name);
-    let file = if path.extension().is_some_and(|e| e == "safetensors") || path.is_file() {
-        path.to_path_buf()
-    } else {
-        let dir = crate::shipped::policies_dir();
-        let shipped = crate::shipped::load(&dir, name).map_err(|e| err(e.to_string()))?;
-        if shipped.config.task != TaskKind::Locomotion {
-            return Err(err(format!(
-                "the shipped policy `{name}` is a {} policy, expected a locomotion one",
-                shipped.config.task.name()
-            )));
-        }
-        if shipped.config.actuator != config.actuator {
-            return Err(err(format!(
-                "the shipped policy `{name}` was trained with the {} drive, this run uses {} (or other drive parameters)",
-                shipped.config.actuator.model_name(),
-                config.actuator.model_name()
-            )));
-        }
-        shipped.policy_file
-    };
-    let policy = rl::policy::Policy::load(&file).map_err(|e| err(e.to_string()))?;
-    let flat = LOCOMOTION_DIM;
-    if policy.obs_dim() != flat || policy.action_dim() != NJ {
-        return Err(err(format!(
-            "{}: expected a locomotion policy of {flat} observations and {NJ} actions, found {} and {}",
-            file.display(),
-            policy.obs_dim(),
-            policy.action_dim()
-        )));
-    }
-    Ok(Some((file, policy)))
+    crate::shipped::start_policy(
+        config,
+        "rough.warm_start",
+        &config.rough.warm_start,
+        TaskKind::Locomotion,
+        LOCOMOTION_DIM,
+    )
+    .map_err(|e| RoughError {
+        field: e.field,
+        detail: e.detail,
+    })
 }
 
 /// Base height over the ground the feet stand on: the base's z less the mean of the terrain

@@ -122,6 +122,68 @@ pub struct Shipped {
     pub config: Config,
 }
 
+/// A policy that a run cannot start from (`rough.warm_start`, `self_righting.init_policy`).
+#[derive(Debug, thiserror::Error)]
+#[error("{field}: {detail}")]
+pub struct StartPolicyError {
+    /// The configuration field that names the policy.
+    pub field: &'static str,
+    /// What is wrong and what was expected.
+    pub detail: String,
+}
+
+/// The policy a run of `config` starts from, named by its field `field` whose value is
+/// `name`: `None` when `name` is empty; otherwise the shipped policy of that name (in
+/// [`policies_dir`]) or the policy file at that path. A shipped one must be a `task` policy
+/// trained with this run's drive; every one must read `obs_dim` observations (the prefix of
+/// this run's observation a warm start keeps) and write this run's 12 joint actions.
+pub fn start_policy(
+    config: &Config,
+    field: &'static str,
+    name: &str,
+    task: TaskKind,
+    obs_dim: usize,
+) -> Result<Option<(PathBuf, rl::policy::Policy)>, StartPolicyError> {
+    let name = name.trim();
+    if name.is_empty() {
+        return Ok(None);
+    }
+    let err = |detail: String| StartPolicyError { field, detail };
+    let path = Path::new(name);
+    let file = if path.extension().is_some_and(|e| e == "safetensors") || path.is_file() {
+        path.to_path_buf()
+    } else {
+        let shipped = load(&policies_dir(), name).map_err(|e| err(e.to_string()))?;
+        if shipped.config.task != task {
+            return Err(err(format!(
+                "the shipped policy `{name}` is a {} policy, expected a {} one",
+                shipped.config.task.name(),
+                task.name()
+            )));
+        }
+        if shipped.config.actuator != config.actuator {
+            return Err(err(format!(
+                "the shipped policy `{name}` was trained with the {} drive, this run uses {} (or other drive parameters)",
+                shipped.config.actuator.model_name(),
+                config.actuator.model_name()
+            )));
+        }
+        shipped.policy_file
+    };
+    let policy = rl::policy::Policy::load(&file).map_err(|e| err(e.to_string()))?;
+    let nj = crate::robot::NJ;
+    if policy.obs_dim() != obs_dim || policy.action_dim() != nj {
+        return Err(err(format!(
+            "{}: expected a {} policy of {obs_dim} observations and {nj} actions, found {} and {}",
+            file.display(),
+            task.name(),
+            policy.obs_dim(),
+            policy.action_dim()
+        )));
+    }
+    Ok(Some((file, policy)))
+}
+
 /// The directory of the shipped policies (see the module documentation).
 pub fn policies_dir() -> PathBuf {
     if let Some(d) = std::env::var_os("ANYMAL_POLICIES") {

@@ -144,3 +144,70 @@ fn a_run_too_big_for_the_machine_is_refused_with_the_figure() {
     fails_with(&out, &["needs about", "networks", "activations"]);
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// `self_righting.init_policy`: a fresh self-righting run starts from a trained policy instead
+/// of the teacher's clone. The shipped self-righting policy is taken as it is (actor, action
+/// noise and normalization: with the actor held for the critic's warm-up the run's policy is
+/// the shipped one); a policy of another task is refused before anything is created.
+#[test]
+fn self_righting_starts_from_a_shipped_policy_and_refuses_another_tasks() {
+    let dir = tmp("init_policy");
+    std::fs::write(
+        dir.join("bad.toml"),
+        "task = \"self-righting\"\n[self_righting]\ninit_policy = \"stand-up\"\n",
+    )
+    .unwrap();
+    let out = anymal(
+        &[
+            "train",
+            "--config",
+            "bad.toml",
+            "--run-dir",
+            "bad",
+            "--quiet",
+        ],
+        &dir,
+    );
+    fails_with(
+        &out,
+        &[
+            "self_righting.init_policy",
+            "stand-up",
+            "expected a self-righting one",
+        ],
+    );
+    assert!(!dir.join("bad").exists(), "no run directory stranded");
+
+    std::fs::write(
+        dir.join("init.toml"),
+        "task = \"self-righting\"\n[self_righting]\ninit_policy = \"self-righting\"\n",
+    )
+    .unwrap();
+    let mut args = vec![
+        "train",
+        "--config",
+        "init.toml",
+        "--run-dir",
+        "run",
+        "--quiet",
+    ];
+    args.extend(TINY);
+    let text = ok(&anymal(&args, &dir));
+    assert!(
+        text.contains("actor warm-started from") && text.contains("self-righting.safetensors"),
+        "{text}"
+    );
+    assert!(!text.contains("teacher:"), "no teacher search: {text}");
+    let shipped = anymal::shipped::load(&anymal::shipped::policies_dir(), "self-righting")
+        .unwrap()
+        .policy_file;
+    let want = rl::policy::Policy::load(&shipped).unwrap();
+    let got = rl::policy::Policy::load(&dir.join("run").join("policy.safetensors")).unwrap();
+    assert_eq!(got.actor().params(), want.actor().params());
+    assert_eq!(got.distribution().params(), want.distribution().params());
+    assert_eq!(
+        got.obs_normalizer().stats.count,
+        want.obs_normalizer().stats.count
+    );
+    std::fs::remove_dir_all(&dir).ok();
+}

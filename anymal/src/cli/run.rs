@@ -226,6 +226,7 @@ pub fn train(a: TrainArgs) -> Result<bool> {
         // Everything is checked before anything is created: the task, the memory the run
         // needs and the threads.
         let task = anymal::tasks::make(c.task, &c)?;
+        start_policy(&c, task.obs_dim())?;
         flags.check_machine(
             &c,
             anymal::resources::training_memory(&c, task.obs_dim()),
@@ -436,6 +437,28 @@ fn communicator() -> Result<Box<dyn rl::comm::Communicator>> {
     Ok(Box::new(rl::comm::SingleProcess))
 }
 
+/// The trained policy a fresh run of `config` starts from, with the variance floor of the
+/// inputs it does not read (`Runner::warm_start_prefix`): the rough task's `rough.warm_start`
+/// (a flat-ground policy; the scan is new) or self-righting's `self_righting.init_policy`.
+fn start_policy(
+    config: &Config,
+    obs_dim: usize,
+) -> Result<Option<(PathBuf, rl::policy::Policy, f64)>> {
+    Ok(match config.task {
+        TaskKind::LocomotionRough => anymal::rough::warm_start_policy(config)?
+            .map(|(p, policy)| (p, policy, anymal::rough::WARM_START_MIN_VAR)),
+        TaskKind::SelfRighting => anymal::shipped::start_policy(
+            config,
+            "self_righting.init_policy",
+            &config.self_righting.init_policy,
+            TaskKind::SelfRighting,
+            obs_dim,
+        )?
+        .map(|(p, policy)| (p, policy, 0.0)),
+        _ => None,
+    })
+}
+
 fn train_in_pool(
     config: Config,
     run_dir: PathBuf,
@@ -503,7 +526,22 @@ fn train_in_pool(
                 .with_context(|| format!("cannot create run directory {}", run_dir.display()))?;
         }
         let mut runner = runner.with_run_dir_config(&run_dir, RUN_CONFIG, &text)?;
-        if config.task == TaskKind::SelfRighting && config.self_righting.teacher.enabled {
+        let start = start_policy(&config, task.obs_dim())?;
+        if let Some((path, policy, min_var)) = &start {
+            // Every rank reads the same file and starts from it.
+            runner.warm_start_prefix(policy, *min_var)?;
+            if rank == 0 {
+                println!(
+                    "actor warm-started from {}{}",
+                    path.display(),
+                    if config.task == TaskKind::LocomotionRough {
+                        " (scan inputs at zero weight)"
+                    } else {
+                        ""
+                    }
+                );
+            }
+        } else if config.task == TaskKind::SelfRighting && config.self_righting.teacher.enabled {
             if rank == 0 {
                 teach(&config, &run_dir, &mut runner)?;
             } else {
@@ -514,18 +552,6 @@ fn train_in_pool(
                     runner.obs_normalizer().clone(),
                 );
                 runner.warm_start(&actor, &norm)?;
-            }
-        }
-        if config.task == TaskKind::LocomotionRough {
-            // Every rank reads the same file and starts from it.
-            if let Some((path, policy)) = anymal::rough::warm_start_policy(&config)? {
-                runner.warm_start_prefix(&policy, anymal::rough::WARM_START_MIN_VAR)?;
-                if rank == 0 {
-                    println!(
-                        "actor warm-started from {} (scan inputs at zero weight)",
-                        path.display()
-                    );
-                }
             }
         }
         runner
