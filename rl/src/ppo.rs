@@ -156,6 +156,16 @@ impl PpoConfig {
         if self.lr.is_nan() || self.lr <= 0.0 {
             return Err(RlError::config("ppo.lr", "must be positive"));
         }
+        if matches!(self.schedule, LrSchedule::Adaptive { .. })
+            && self.epochs * self.minibatches < 2
+        {
+            // Each minibatch step adapts the rate to the KL its own forward pass measures,
+            // before its gradient step: with one step per update that KL is always 0.
+            return Err(RlError::config(
+                "ppo.schedule",
+                "the adaptive schedule reads the KL left by the earlier minibatch steps of an update: expected epochs x minibatches of at least 2 (or kind = \"fixed\")",
+            ));
+        }
         Ok(())
     }
 }
@@ -664,6 +674,29 @@ pub fn explained_variance(values: &[f32], returns: &[f32]) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The adaptive schedule needs two minibatch steps per update (the KL it reads is left by
+    /// the steps before); one step is refused, with the field named, and a fixed rate is not.
+    #[test]
+    fn one_minibatch_step_is_refused_with_the_adaptive_schedule() {
+        let one = PpoConfig {
+            epochs: 1,
+            minibatches: 1,
+            ..PpoConfig::default()
+        };
+        let e = one.validate().unwrap_err().to_string();
+        assert!(
+            e.contains("ppo.schedule") && e.contains("at least 2"),
+            "{e}"
+        );
+        let fixed = PpoConfig {
+            schedule: LrSchedule::Fixed,
+            ..one.clone()
+        };
+        assert!(fixed.validate().is_ok());
+        let two = PpoConfig { epochs: 2, ..one };
+        assert!(two.validate().is_ok());
+    }
 
     /// The clipped surrogate and its gradient inside and outside the clip range, for both signs
     /// of the advantage; the gradient is checked by finite differences where it is smooth.

@@ -6,7 +6,7 @@ use rl::env::{StepBuffers, VecEnv};
 use rl::envs::Pendulum;
 use rl::mlp::Activation;
 use rl::policy::Policy;
-use rl::ppo::{PolicyConfig, PpoConfig};
+use rl::ppo::{LrSchedule, PolicyConfig, PpoConfig};
 use rl::runner::{Runner, TrainConfig};
 use rl::tensors::TensorFile;
 use std::path::PathBuf;
@@ -301,6 +301,7 @@ fn truncation_bootstraps_with_final_observation_value() {
             gamma: 0.9,
             epochs: 1,
             minibatches: 1,
+            schedule: LrSchedule::Fixed,
             ..PpoConfig::default()
         },
         ..TrainConfig::default()
