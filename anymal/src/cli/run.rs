@@ -165,7 +165,7 @@ fn teach(config: &Config, run_dir: &Path, runner: &mut Runner<AnymalEnv>) -> Res
 
 /// `anymal train`; `Ok(true)` when a signal stopped it (after its checkpoint).
 pub fn train(a: TrainArgs) -> Result<bool> {
-    let (config, run_dir, resume) = if let Some(dir) = &a.resume {
+    let (config, run_dir, resume, start) = if let Some(dir) = &a.resume {
         if !dir.is_dir() {
             bail!("run directory {} does not exist", dir.display());
         }
@@ -180,7 +180,8 @@ pub fn train(a: TrainArgs) -> Result<bool> {
         }
         // A run made on a machine with more cores resumes with this machine's bound.
         c.train.threads = c.train.threads.min(anymal::resources::max_threads());
-        (c, dir.clone(), true)
+        // A resumed run continues from its checkpoint, not from a start policy.
+        (c, dir.clone(), true, None)
     } else {
         let task = a.task.as_deref().map(parse_task).transpose()?;
         let mut c = load_config(a.config.as_ref(), task)?;
@@ -226,7 +227,7 @@ pub fn train(a: TrainArgs) -> Result<bool> {
         // Everything is checked before anything is created: the task, the memory the run
         // needs and the threads.
         let task = anymal::tasks::make(c.task, &c)?;
-        start_policy(&c, task.obs_dim())?;
+        let start = start_policy(&c, task.obs_dim())?;
         flags.check_machine(
             &c,
             anymal::resources::training_memory(&c, task.obs_dim()),
@@ -250,7 +251,7 @@ pub fn train(a: TrainArgs) -> Result<bool> {
             }
             None => new_run_dir(c.task.name()),
         };
-        (c, dir, false)
+        (c, dir, false, start)
     };
     let mut config = config;
     config.train.progress = !a.quiet;
@@ -267,7 +268,7 @@ pub fn train(a: TrainArgs) -> Result<bool> {
         record_every: a.record_every,
     };
     with_pool(threads, move || {
-        train_in_pool(config, run_dir, resume, report)
+        train_in_pool(config, run_dir, resume, start, report)
     })
 }
 
@@ -437,13 +438,14 @@ fn communicator() -> Result<Box<dyn rl::comm::Communicator>> {
     Ok(Box::new(rl::comm::SingleProcess))
 }
 
+/// A trained policy a fresh run starts from ([`start_policy`]).
+type StartPolicy = (PathBuf, rl::policy::Policy, f64);
+
 /// The trained policy a fresh run of `config` starts from, with the variance floor of the
 /// inputs it does not read (`Runner::warm_start_prefix`): the rough task's `rough.warm_start`
 /// (a flat-ground policy; the scan is new) or self-righting's `self_righting.init_policy`.
-fn start_policy(
-    config: &Config,
-    obs_dim: usize,
-) -> Result<Option<(PathBuf, rl::policy::Policy, f64)>> {
+/// Loaded and checked once, in [`train`], before the run directory exists.
+fn start_policy(config: &Config, obs_dim: usize) -> Result<Option<StartPolicy>> {
     Ok(match config.task {
         TaskKind::LocomotionRough => anymal::rough::warm_start_policy(config)?
             .map(|(p, policy)| (p, policy, anymal::rough::WARM_START_MIN_VAR)),
@@ -463,6 +465,7 @@ fn train_in_pool(
     config: Config,
     run_dir: PathBuf,
     resume: bool,
+    start: Option<StartPolicy>,
     reporting: Reporting,
 ) -> Result<bool> {
     // The behaviour selector is kept by its type too: its height estimator is written beside
@@ -526,18 +529,18 @@ fn train_in_pool(
                 .with_context(|| format!("cannot create run directory {}", run_dir.display()))?;
         }
         let mut runner = runner.with_run_dir_config(&run_dir, RUN_CONFIG, &text)?;
-        let start = start_policy(&config, task.obs_dim())?;
         if let Some((path, policy, min_var)) = &start {
             // Every rank reads the same file and starts from it.
             runner.warm_start_prefix(policy, *min_var)?;
             if rank == 0 {
+                let (read, all) = (policy.obs_dim(), task.obs_dim());
                 println!(
                     "actor warm-started from {}{}",
                     path.display(),
-                    if config.task == TaskKind::LocomotionRough {
-                        " (scan inputs at zero weight)"
+                    if read < all {
+                        format!(" (inputs {read}..{all} at zero weight)")
                     } else {
-                        ""
+                        String::new()
                     }
                 );
             }
