@@ -85,8 +85,13 @@ pub struct TrainConfig {
     pub exploration_correlation: f64,
     /// Iterations at the start of training in which only the critic learns: the actor, the
     /// action distribution and the learning rate are held. For an actor that starts from a
-    /// demonstration fit ([`Runner::warm_start`]), whose first updates would otherwise follow
-    /// the advantages of an untrained critic. 0 (the default): none.
+    /// demonstration fit or a trained policy ([`Runner::warm_start`]), whose first updates
+    /// would otherwise follow the advantages of an untrained critic. Under the adaptive
+    /// schedule the first update that moves the actor starts the learning rate from the
+    /// schedule's `min_lr` (the KL rule then raises it within a few minibatch steps): at the
+    /// held rate, the first steps of the actor's fresh Adam state moved a trained
+    /// self-righting policy by a KL of 0.90 in one update (docs/results.md). 0 (the default):
+    /// none.
     /// (Left out of the written configuration when 0, so that configurations and checkpoints
     /// written before the field existed are written again unchanged.)
     #[schemars(extend("range" = "[0, inf)"))]
@@ -1001,6 +1006,16 @@ impl<E: VecEnv> Runner<E> {
         self.rollout
             .compute_gae(self.config.ppo.gamma as f32, self.config.ppo.lambda as f32);
         self.ppo.train_actor = self.iteration >= self.config.actor_warmup_iterations;
+        if self.config.actor_warmup_iterations > 0
+            && self.iteration == self.config.actor_warmup_iterations
+        {
+            // The actor's first update after the critic's warm-up: its Adam moments are fresh,
+            // so its first steps move every parameter by about the learning rate whatever its
+            // gradient; the adaptive rule starts from its floor and climbs to the KL target.
+            if let crate::ppo::LrSchedule::Adaptive { min_lr, .. } = self.config.ppo.schedule {
+                self.ppo.lr = min_lr;
+            }
+        }
         let comm_before = self.comm.seconds();
         let update = self.ppo.update_distributed(
             &mut self.model,

@@ -393,6 +393,47 @@ fn the_actor_is_held_while_the_critic_warms_up() {
     assert_ne!(plain.model().actor.params(), &a0[..]);
 }
 
+/// After the critic's warm-up the adaptive schedule starts the actor's first update from its
+/// `min_lr` (the held rate is kept until then); the fixed schedule keeps its rate.
+#[test]
+fn the_adaptive_rate_restarts_from_its_floor_when_the_actor_starts() {
+    let (lr, min_lr) = (1e-2, 1e-5);
+    let config = |schedule| {
+        let mut c = TrainConfig {
+            actor_warmup_iterations: 2,
+            checkpoint_every: 0,
+            ..small_config(5, 10)
+        };
+        c.ppo.lr = lr;
+        c.ppo.schedule = schedule;
+        c
+    };
+    let adaptive = LrSchedule::Adaptive {
+        desired_kl: 0.01,
+        min_lr,
+        max_lr: 1e-1,
+    };
+    let mut r = Runner::new(Pendulum::new(4), config(adaptive)).unwrap();
+    r.iterate();
+    r.iterate();
+    assert_eq!(r.ppo().lr, lr, "held during the warm-up");
+    r.iterate();
+    // The first actor update adapts at most once per minibatch step, by at most 1.5x.
+    let steps = (r.config().ppo.epochs * r.config().ppo.minibatches) as i32;
+    let bound = min_lr * 1.5f64.powi(steps);
+    assert!(
+        r.ppo().lr <= bound * (1.0 + 1e-12),
+        "the first actor update starts from min_lr: lr {} > {bound}",
+        r.ppo().lr
+    );
+
+    let mut fixed = Runner::new(Pendulum::new(4), config(LrSchedule::Fixed)).unwrap();
+    for _ in 0..3 {
+        fixed.iterate();
+    }
+    assert_eq!(fixed.ppo().lr, lr, "a fixed rate is kept");
+}
+
 /// `freeze_obs_norm`: the rollouts leave the observation normalizer as the warm start set it
 /// (without the flag they update it), and the flag is written to the configuration only when
 /// set.
