@@ -554,8 +554,9 @@ pub struct SelfRightingConfig {
     /// Policy PPO starts from instead of the teacher's clone: the name of a shipped
     /// self-righting policy (`policies/`), a policy file, or empty (the teacher, or a random
     /// actor when the teacher is disabled). Its actor, action noise and observation
-    /// normalization are kept and the critic starts fresh (`train.actor_warmup_iterations`
-    /// train it alone first); a shipped one must have been trained with this run's drive.
+    /// normalization are kept; the critic starts from the one shipped with the policy when its
+    /// manifest entry has one, else fresh (`train.actor_warmup_iterations` train it alone
+    /// first); a shipped one must have been trained with this run's drive.
     /// Read only when a run starts (a resumed run continues from its checkpoint).
     pub init_policy: String,
 }
@@ -1037,8 +1038,9 @@ pub struct RoughConfig {
     pub levels: LevelCurriculumConfig,
     /// Policy the actor starts from: the name of a shipped locomotion policy (`policies/`), a
     /// policy file, or empty for a random initialization. The flat-ground policy's weights
-    /// are kept and the scan's inputs start with zero weight (see `anymal::rough`); the
-    /// policy must have been trained with this run's drive. Read only when a run starts (a
+    /// are kept and the scan's inputs start with zero weight (see `anymal::rough`), and so are
+    /// those of the critic shipped with it (a shipped policy whose manifest entry has one);
+    /// the policy must have been trained with this run's drive. Read only when a run starts (a
     /// resumed run continues from its checkpoint).
     pub warm_start: String,
 }

@@ -101,6 +101,11 @@ pub struct ManifestEntry {
     pub eval_command: String,
     /// The evaluation's figures (name to value), as `eval` printed them.
     pub eval: toml::Table,
+    /// The critic that trained with the policy (an rl MLP file, relative to the manifest), for
+    /// runs that start from the policy ([`start_critic`]); absent for policies whose critic was
+    /// not kept.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub critic: Option<String>,
 }
 
 /// The manifest.
@@ -120,6 +125,8 @@ pub struct Shipped {
     pub policy_file: PathBuf,
     /// The configuration it was trained with.
     pub config: Config,
+    /// The critic file of the manifest entry, if it has one.
+    pub critic_file: Option<PathBuf>,
 }
 
 /// A policy that a run cannot start from (`rough.warm_start`, `self_righting.init_policy`).
@@ -232,7 +239,8 @@ pub fn load(dir: &Path, name: &str) -> Result<Shipped, ShippedError> {
 pub fn resolve_entry(dir: &Path, entry: ManifestEntry) -> Result<Shipped, ShippedError> {
     let policy_file = dir.join(&entry.file);
     let config_file = dir.join(&entry.config);
-    for f in [&policy_file, &config_file] {
+    let critic_file = entry.critic.as_ref().map(|c| dir.join(c));
+    for f in [&policy_file, &config_file].into_iter().chain(&critic_file) {
         if !f.is_file() {
             return Err(ShippedError::Missing {
                 name: entry.name.clone(),
@@ -261,5 +269,40 @@ pub fn resolve_entry(dir: &Path, entry: ManifestEntry) -> Result<Shipped, Shippe
         entry,
         policy_file,
         config,
+        critic_file,
     })
+}
+
+/// The critic a run starts from beside its start policy (see [`start_policy`]; `field` and
+/// `name` as there): the critic of the shipped policy `name` when its manifest entry has one,
+/// `None` for an empty name, a policy file or a shipped policy without a critic. It must read
+/// at most `obs_dim` observations (a prefix of this run's, as for the actor) and give one
+/// value.
+pub fn start_critic(
+    field: &'static str,
+    name: &str,
+    obs_dim: usize,
+) -> Result<Option<(PathBuf, rl::mlp::Mlp<f32>)>, StartPolicyError> {
+    let name = name.trim();
+    let path = Path::new(name);
+    if name.is_empty() || path.extension().is_some_and(|e| e == "safetensors") || path.is_file() {
+        return Ok(None);
+    }
+    let err = |detail: String| StartPolicyError { field, detail };
+    let shipped = load(&policies_dir(), name).map_err(|e| err(e.to_string()))?;
+    let Some(file) = shipped.critic_file else {
+        return Ok(None);
+    };
+    let critic = rl::mlp::Mlp::<f32>::load(&file)
+        .map_err(|e| err(format!("the critic of `{name}`: {e}")))?;
+    let sizes = critic.config().sizes();
+    if sizes[0] > obs_dim || sizes.last() != Some(&1) {
+        return Err(err(format!(
+            "{}: expected a critic of at most {obs_dim} observations and one value, found {} and {}",
+            file.display(),
+            sizes[0],
+            sizes.last().copied().unwrap_or(0)
+        )));
+    }
+    Ok(Some((file, critic)))
 }

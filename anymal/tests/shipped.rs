@@ -104,3 +104,42 @@ fn every_shipped_policy_still_does_its_job() {
         }
     }
 }
+
+/// The critic shipped beside the locomotion policy (its manifest entry's `critic`): a run that
+/// starts from the shipped policy by name takes it (`shipped::start_critic`), one that starts
+/// from a policy file or from a shipped policy without a critic does not, a run whose
+/// observation is shorter than the critic's is refused, and an entry whose critic file is
+/// missing is refused naming it.
+#[test]
+fn the_locomotion_critic_ships_and_runs_that_start_from_the_policy_take_it() {
+    use anymal::shipped::start_critic;
+    let dir = policies_dir();
+    let (path, critic) = start_critic("rough.warm_start", "locomotion", 284)
+        .unwrap()
+        .expect("the locomotion policy ships its critic");
+    assert!(path.starts_with(&dir), "{}", path.display());
+    // The locomotion observation in, one value out, the training's critic layers.
+    let shipped = anymal::shipped::load(&dir, "locomotion").unwrap();
+    let mut sizes = vec![97];
+    sizes.extend(&shipped.config.train.policy.critic_hidden);
+    sizes.push(1);
+    assert_eq!(critic.config().sizes(), sizes);
+    assert!(critic.params().iter().all(|p| p.is_finite()));
+
+    let file = dir.join("locomotion.safetensors");
+    let by_file = start_critic("rough.warm_start", file.to_str().unwrap(), 284).unwrap();
+    assert!(by_file.is_none(), "a policy file brings no critic");
+    assert!(start_critic("rough.warm_start", "", 284).unwrap().is_none());
+    let without = start_critic("self_righting.init_policy", "self-righting", 97).unwrap();
+    assert!(without.is_none(), "the self-righting clone has no critic");
+    let e = start_critic("rough.warm_start", "locomotion", 50).unwrap_err();
+    assert!(
+        e.to_string().starts_with("rough.warm_start:") && e.to_string().contains("at most 50"),
+        "{e}"
+    );
+
+    let mut entry = shipped.entry.clone();
+    entry.critic = Some("no-such-critic.safetensors".into());
+    let e = resolve_entry(&dir, entry).unwrap_err();
+    assert!(e.to_string().contains("no-such-critic.safetensors"), "{e}");
+}

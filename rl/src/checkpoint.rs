@@ -757,6 +757,15 @@ pub(crate) fn restore<E: VecEnv>(env: E, file: &TensorFile) -> Result<Runner<E>>
     Ok(c.runner)
 }
 
+/// The critic of a checkpoint file (its `critic_config` and `critic.*` tensors), without the
+/// environment a full [`read`] needs: for shipping a trained policy's critic beside it
+/// ([`Runner::warm_start_critic`]).
+pub fn critic(path: &Path) -> Result<Mlp<f32>> {
+    let file = TensorFile::read(path)?;
+    let config: MlpConfig = file.meta_json("critic_config")?;
+    Mlp::from_tensor_file(&file, "critic.", &config)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -108,6 +108,28 @@ pub struct TrainConfig {
     pub freeze_obs_norm: bool,
 }
 
+/// `src` widened to the layers `to` (the same hidden and output sizes, at least as many
+/// inputs): the weights of `src`'s inputs are kept, the appended inputs get zero weights.
+fn prefix_extended(src: &Mlp<f32>, to: &crate::mlp::MlpConfig) -> Result<Mlp<f32>> {
+    let (old_sizes, new_sizes) = (src.config().sizes(), to.sizes());
+    let mut net = Mlp::zeros(to)?;
+    for l in 0..src.num_layers() {
+        let (w_src, w_dst) = (&src.params()[src.weight_range(l)], net.weight_range(l));
+        let (d_in_src, d_in_dst) = (old_sizes[l], new_sizes[l]);
+        let dst = &mut net.params_mut()[w_dst];
+        // Row-major [out, in]: each output row keeps its weights on the prefix.
+        for (row_dst, row_src) in dst
+            .chunks_exact_mut(d_in_dst)
+            .zip(w_src.chunks_exact(d_in_src))
+        {
+            row_dst[..d_in_src].copy_from_slice(row_src);
+        }
+        let (b_src, b_dst) = (src.bias_range(l), net.bias_range(l));
+        net.params_mut()[b_dst].copy_from_slice(&src.params()[b_src]);
+    }
+    Ok(net)
+}
+
 fn is_false(b: &bool) -> bool {
     !*b
 }
@@ -470,22 +492,7 @@ impl<E: VecEnv> Runner<E> {
                 ),
             ));
         }
-        let mut actor = Mlp::zeros(&new)?;
-        let src = policy.actor();
-        for l in 0..src.num_layers() {
-            let (w_src, w_dst) = (&src.params()[src.weight_range(l)], actor.weight_range(l));
-            let (d_in_src, d_in_dst) = (old_sizes[l], new_sizes[l]);
-            let dst = &mut actor.params_mut()[w_dst];
-            // Row-major [out, in]: each output row keeps its weights on the prefix.
-            for (row_dst, row_src) in dst
-                .chunks_exact_mut(d_in_dst)
-                .zip(w_src.chunks_exact(d_in_src))
-            {
-                row_dst[..d_in_src].copy_from_slice(row_src);
-            }
-            let (b_src, b_dst) = (src.bias_range(l), actor.bias_range(l));
-            actor.params_mut()[b_dst].copy_from_slice(&src.params()[b_src]);
-        }
+        let actor = prefix_extended(policy.actor(), &new)?;
         let pn = policy.obs_normalizer();
         let mut norm = pn.clone();
         let here = &self.obs_norm.stats;
@@ -517,6 +524,44 @@ impl<E: VecEnv> Runner<E> {
             .params_mut()
             .copy_from_slice(policy.distribution().params());
         self.warm_start(&actor, &norm)
+    }
+
+    /// Starts the critic from a trained one (the critic that trained with the policy given to
+    /// [`Self::warm_start_prefix`]), whose observation is a prefix of this run's: its weights are
+    /// kept and the first layer takes zero weights for the appended inputs, so it starts with
+    /// the values it had learned. A fresh critic does not know the small differences between
+    /// the returns of a trained policy and of a slightly worse one, and PPO then moves the
+    /// actor along its errors: a run resumed with a fresh critic lost its tracking within 100
+    /// iterations, one resumed with its own improved (docs/results.md). Only before the first
+    /// iteration, for a critic of the same hidden layers and activation.
+    pub fn warm_start_critic(&mut self, critic: &Mlp<f32>) -> Result<()> {
+        if self.iteration != 0 {
+            return Err(RlError::config(
+                "warm_start",
+                format!(
+                    "only before the first iteration (this run is at iteration {})",
+                    self.iteration
+                ),
+            ));
+        }
+        let (old, new) = (critic.config(), self.model.critic.config().clone());
+        let (old_sizes, new_sizes) = (old.sizes(), new.sizes());
+        if old_sizes[0] > new_sizes[0]
+            || old_sizes[1..] != new_sizes[1..]
+            || old.activation != new.activation
+            || old.output_activation != new.output_activation
+        {
+            return Err(RlError::config(
+                "warm_start",
+                format!(
+                    "the critic has layers {old_sizes:?} ({:?}), this run's has {new_sizes:?} ({:?}): expected the same layers after an input prefix",
+                    old.activation, new.activation
+                ),
+            ));
+        }
+        self.model.critic = prefix_extended(critic, &new)?;
+        self.model.critic.broadcast(self.comm.as_ref());
+        Ok(())
     }
 
     /// Makes this runner one rank of a data-parallel run over `comm` (see [`crate::comm`]

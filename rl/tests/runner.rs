@@ -532,3 +532,52 @@ fn warm_start_prefix_keeps_the_policy_on_its_inputs() {
     let e = fresh.warm_start_prefix(&wide, 0.25).unwrap_err();
     assert!(e.to_string().contains("input prefix"), "{e}");
 }
+
+/// `warm_start_critic`: a critic trained on the first inputs of this run's observation gives
+/// the same values whatever the appended inputs are; other hidden layers, wider critics and a
+/// run that has started are refused.
+#[test]
+fn warm_start_critic_keeps_the_values_on_its_inputs() {
+    use rand::SeedableRng;
+    use rl::mlp::{Init, Mlp, MlpConfig};
+    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
+    let critic = |inputs: usize, hidden: &[usize], rng: &mut rand_chacha::ChaCha8Rng| {
+        Mlp::<f32>::new(
+            &MlpConfig::new(inputs, hidden, 1, Activation::Elu),
+            Init::Orthogonal {
+                hidden_gain: 1.4,
+                output_gain: 1.0,
+            },
+            rng,
+        )
+        .unwrap()
+    };
+    // small_config's critic: one hidden layer of 16; Pendulum observes 3 values.
+    let donor = critic(2, &[16], &mut rng);
+    let mut r = Runner::new(Pendulum::new(4), small_config(3, 1)).unwrap();
+    r.warm_start_critic(&donor).unwrap();
+    let (mut ws_run, mut ws_donor) = (r.model().critic.workspace(1), donor.workspace(1));
+    for k in 0..20 {
+        let x = k as f32 * 0.41;
+        let obs = [x.sin(), x.cos() - 0.5, 5.0 * (x * 1.7).cos()];
+        let v = r.model().critic.forward(&mut ws_run, &obs).unwrap()[0];
+        let w = donor.forward(&mut ws_donor, &obs[..2]).unwrap()[0];
+        assert!((v - w).abs() < 1e-6, "{obs:?}: {v} vs {w}");
+    }
+    // It is the critic the run trains: the first update moves it from there.
+    let before = r.model().critic.params().to_vec();
+    r.iterate();
+    assert_ne!(r.model().critic.params(), &before[..]);
+    let e = r.warm_start_critic(&donor).unwrap_err();
+    assert!(e.to_string().contains("first iteration"), "{e}");
+
+    let mut fresh = Runner::new(Pendulum::new(4), small_config(3, 1)).unwrap();
+    let e = fresh
+        .warm_start_critic(&critic(2, &[8], &mut rng))
+        .unwrap_err();
+    assert!(e.to_string().contains("layers"), "{e}");
+    let e = fresh
+        .warm_start_critic(&critic(4, &[16], &mut rng))
+        .unwrap_err();
+    assert!(e.to_string().contains("input prefix"), "{e}");
+}

@@ -438,27 +438,41 @@ fn communicator() -> Result<Box<dyn rl::comm::Communicator>> {
     Ok(Box::new(rl::comm::SingleProcess))
 }
 
-/// A trained policy a fresh run starts from ([`start_policy`]).
-type StartPolicy = (PathBuf, rl::policy::Policy, f64);
+/// A trained policy a fresh run starts from ([`start_policy`]): its file, the policy, the
+/// variance floor of the inputs it does not read, and the critic that trained with it (its
+/// file and network) when the shipped policy keeps one.
+type StartPolicy = (
+    PathBuf,
+    rl::policy::Policy,
+    f64,
+    Option<(PathBuf, rl::mlp::Mlp<f32>)>,
+);
 
 /// The trained policy a fresh run of `config` starts from, with the variance floor of the
-/// inputs it does not read (`Runner::warm_start_prefix`): the rough task's `rough.warm_start`
-/// (a flat-ground policy; the scan is new) or self-righting's `self_righting.init_policy`.
-/// Loaded and checked once, in [`train`], before the run directory exists.
+/// inputs it does not read (`Runner::warm_start_prefix`) and its critic
+/// (`anymal::shipped::start_critic`): the rough task's `rough.warm_start` (a flat-ground
+/// policy; the scan is new) or self-righting's `self_righting.init_policy`. Loaded and checked
+/// once, in [`train`], before the run directory exists.
 fn start_policy(config: &Config, obs_dim: usize) -> Result<Option<StartPolicy>> {
-    Ok(match config.task {
-        TaskKind::LocomotionRough => anymal::rough::warm_start_policy(config)?
-            .map(|(p, policy)| (p, policy, anymal::rough::WARM_START_MIN_VAR)),
-        TaskKind::SelfRighting => anymal::shipped::start_policy(
-            config,
+    let (field, name) = match config.task {
+        TaskKind::LocomotionRough => ("rough.warm_start", &config.rough.warm_start),
+        TaskKind::SelfRighting => (
             "self_righting.init_policy",
             &config.self_righting.init_policy,
-            TaskKind::SelfRighting,
-            obs_dim,
-        )?
-        .map(|(p, policy)| (p, policy, 0.0)),
-        _ => None,
-    })
+        ),
+        _ => return Ok(None),
+    };
+    let start = match config.task {
+        TaskKind::LocomotionRough => anymal::rough::warm_start_policy(config)?
+            .map(|(p, policy)| (p, policy, anymal::rough::WARM_START_MIN_VAR)),
+        _ => anymal::shipped::start_policy(config, field, name, config.task, obs_dim)?
+            .map(|(p, policy)| (p, policy, 0.0)),
+    };
+    let Some((path, policy, min_var)) = start else {
+        return Ok(None);
+    };
+    let critic = anymal::shipped::start_critic(field, name, obs_dim)?;
+    Ok(Some((path, policy, min_var, critic)))
 }
 
 fn train_in_pool(
@@ -529,9 +543,12 @@ fn train_in_pool(
                 .with_context(|| format!("cannot create run directory {}", run_dir.display()))?;
         }
         let mut runner = runner.with_run_dir_config(&run_dir, RUN_CONFIG, &text)?;
-        if let Some((path, policy, min_var)) = &start {
+        if let Some((path, policy, min_var, critic)) = &start {
             // Every rank reads the same file and starts from it.
             runner.warm_start_prefix(policy, *min_var)?;
+            if let Some((_, critic)) = critic {
+                runner.warm_start_critic(critic)?;
+            }
             if rank == 0 {
                 let (read, all) = (policy.obs_dim(), task.obs_dim());
                 println!(
@@ -543,6 +560,9 @@ fn train_in_pool(
                         String::new()
                     }
                 );
+                if let Some((critic_path, _)) = critic {
+                    println!("critic warm-started from {}", critic_path.display());
+                }
             }
         } else if config.task == TaskKind::SelfRighting && config.self_righting.teacher.enabled {
             if rank == 0 {
