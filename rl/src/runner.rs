@@ -108,10 +108,25 @@ pub struct TrainConfig {
     pub freeze_obs_norm: bool,
 }
 
-/// `src` widened to the layers `to` (the same hidden and output sizes, at least as many
-/// inputs): the weights of `src`'s inputs are kept, the appended inputs get zero weights.
-fn prefix_extended(src: &Mlp<f32>, to: &crate::mlp::MlpConfig) -> Result<Mlp<f32>> {
-    let (old_sizes, new_sizes) = (src.config().sizes(), to.sizes());
+/// `src` widened to the layers `to` (the same hidden and output sizes and activations, at
+/// least as many inputs): the weights of `src`'s inputs are kept, the appended inputs get zero
+/// weights. Refused otherwise, naming `src` as `what`.
+fn prefix_extended(src: &Mlp<f32>, to: &crate::mlp::MlpConfig, what: &str) -> Result<Mlp<f32>> {
+    let (old, new) = (src.config(), to);
+    let (old_sizes, new_sizes) = (old.sizes(), new.sizes());
+    if old_sizes[0] > new_sizes[0]
+        || old_sizes[1..] != new_sizes[1..]
+        || old.activation != new.activation
+        || old.output_activation != new.output_activation
+    {
+        return Err(RlError::config(
+            "warm_start",
+            format!(
+                "{what} has layers {old_sizes:?} ({:?}), this run's has {new_sizes:?} ({:?}): expected the same layers after an input prefix",
+                old.activation, new.activation
+            ),
+        ));
+    }
     let mut net = Mlp::zeros(to)?;
     for l in 0..src.num_layers() {
         let (w_src, w_dst) = (&src.params()[src.weight_range(l)], net.weight_range(l));
@@ -458,25 +473,16 @@ impl<E: VecEnv> Runner<E> {
     /// initial one). The normalizer keeps the policy's statistics for its inputs; the appended
     /// ones take this run's statistics of its first observations, with the variance floored at
     /// `min_var` (an input that starts constant, e.g. a scan over flat tiles, still gets a
-    /// meaningful scale). The critic starts fresh. Only before the first iteration, for an actor
+    /// meaningful scale). The critic is left as it is ([`Self::warm_start_critic`] starts it
+    /// from the policy's). Only before the first iteration, for an actor
     /// of the same hidden and output sizes and the same distribution.
     pub fn warm_start_prefix(&mut self, policy: &Policy, min_var: f64) -> Result<()> {
-        let (old, new) = (policy.actor().config(), self.model.actor.config().clone());
-        let (old_sizes, new_sizes) = (old.sizes(), new.sizes());
-        let (d_old, d_new) = (old_sizes[0], new_sizes[0]);
-        if d_old > d_new
-            || old_sizes[1..] != new_sizes[1..]
-            || old.activation != new.activation
-            || old.output_activation != new.output_activation
-        {
-            return Err(RlError::config(
-                "warm_start",
-                format!(
-                    "the policy's actor has layers {old_sizes:?} ({:?}), this run's has {new_sizes:?} ({:?}): expected the same layers after an input prefix",
-                    old.activation, new.activation
-                ),
-            ));
-        }
+        let actor = prefix_extended(
+            policy.actor(),
+            self.model.actor.config(),
+            "the policy's actor",
+        )?;
+        let (d_old, d_new) = (policy.actor().config().input, actor.config().input);
         let dist = policy.distribution();
         if dist.name() != self.model.dist.name()
             || dist.params().len() != self.model.dist.params().len()
@@ -492,7 +498,6 @@ impl<E: VecEnv> Runner<E> {
                 ),
             ));
         }
-        let actor = prefix_extended(policy.actor(), &new)?;
         let pn = policy.obs_normalizer();
         let mut norm = pn.clone();
         let here = &self.obs_norm.stats;
@@ -544,22 +549,7 @@ impl<E: VecEnv> Runner<E> {
                 ),
             ));
         }
-        let (old, new) = (critic.config(), self.model.critic.config().clone());
-        let (old_sizes, new_sizes) = (old.sizes(), new.sizes());
-        if old_sizes[0] > new_sizes[0]
-            || old_sizes[1..] != new_sizes[1..]
-            || old.activation != new.activation
-            || old.output_activation != new.output_activation
-        {
-            return Err(RlError::config(
-                "warm_start",
-                format!(
-                    "the critic has layers {old_sizes:?} ({:?}), this run's has {new_sizes:?} ({:?}): expected the same layers after an input prefix",
-                    old.activation, new.activation
-                ),
-            ));
-        }
-        self.model.critic = prefix_extended(critic, &new)?;
+        self.model.critic = prefix_extended(critic, self.model.critic.config(), "the critic")?;
         self.model.critic.broadcast(self.comm.as_ref());
         Ok(())
     }

@@ -465,6 +465,24 @@ fn a_frozen_normalizer_keeps_the_warm_start_statistics() {
     }
 }
 
+/// A randomly initialized ELU network of `inputs` inputs, the `hidden` layers and one output.
+fn random_mlp(
+    inputs: usize,
+    hidden: &[usize],
+    rng: &mut rand_chacha::ChaCha8Rng,
+) -> rl::mlp::Mlp<f32> {
+    use rl::mlp::{Init, Mlp, MlpConfig};
+    Mlp::<f32>::new(
+        &MlpConfig::new(inputs, hidden, 1, Activation::Elu),
+        Init::Orthogonal {
+            hidden_gain: 1.4,
+            output_gain: 1.0,
+        },
+        rng,
+    )
+    .unwrap()
+}
+
 /// `warm_start_prefix`: a policy trained on the first inputs of this run's observation acts
 /// exactly as before whatever the appended inputs are (their first-layer weights are zero),
 /// its distribution parameters and normalizer statistics are kept on the prefix, the appended
@@ -474,20 +492,9 @@ fn a_frozen_normalizer_keeps_the_warm_start_statistics() {
 fn warm_start_prefix_keeps_the_policy_on_its_inputs() {
     use rand::SeedableRng;
     use rl::distribution::{ActionDistribution, Gaussian};
-    use rl::mlp::{Init, Mlp, MlpConfig};
     use rl::normalizer::{ObsNormalizer, RunningMeanStd};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(4);
-    let donor_actor = |inputs: usize, hidden: &[usize], rng: &mut rand_chacha::ChaCha8Rng| {
-        Mlp::<f32>::new(
-            &MlpConfig::new(inputs, hidden, 1, Activation::Elu),
-            Init::Orthogonal {
-                hidden_gain: 1.4,
-                output_gain: 1.0,
-            },
-            rng,
-        )
-        .unwrap()
-    };
+    let donor_actor = random_mlp;
     let mut norm = ObsNormalizer::new(2, true, 5.0);
     norm.stats = RunningMeanStd {
         count: 1e6,
@@ -539,19 +546,8 @@ fn warm_start_prefix_keeps_the_policy_on_its_inputs() {
 #[test]
 fn warm_start_critic_keeps_the_values_on_its_inputs() {
     use rand::SeedableRng;
-    use rl::mlp::{Init, Mlp, MlpConfig};
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let critic = |inputs: usize, hidden: &[usize], rng: &mut rand_chacha::ChaCha8Rng| {
-        Mlp::<f32>::new(
-            &MlpConfig::new(inputs, hidden, 1, Activation::Elu),
-            Init::Orthogonal {
-                hidden_gain: 1.4,
-                output_gain: 1.0,
-            },
-            rng,
-        )
-        .unwrap()
-    };
+    let critic = random_mlp;
     // small_config's critic: one hidden layer of 16; Pendulum observes 3 values.
     let donor = critic(2, &[16], &mut rng);
     let mut r = Runner::new(Pendulum::new(4), small_config(3, 1)).unwrap();
