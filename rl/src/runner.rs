@@ -420,12 +420,8 @@ impl<E: VecEnv> Runner<E> {
         self.obs_norm.normalize_into(&self.raw, &mut self.obs);
     }
 
-    /// Starts PPO from a given actor and observation normalizer (for example cloned from a
-    /// teacher by [`crate::supervised::fit_mse`]) instead of the random initialization: copies
-    /// the actor's parameters, replaces the normalizer and resets the environment from the
-    /// seed so the current observations are normalized by it. Only before the first
-    /// iteration, and only for an actor of this run's shape.
-    pub fn warm_start(&mut self, actor: &Mlp<f32>, obs_norm: &ObsNormalizer) -> Result<()> {
+    /// A warm start's check: the run has not iterated yet.
+    fn before_first_iteration(&self) -> Result<()> {
         if self.iteration != 0 {
             return Err(RlError::config(
                 "warm_start",
@@ -435,6 +431,16 @@ impl<E: VecEnv> Runner<E> {
                 ),
             ));
         }
+        Ok(())
+    }
+
+    /// Starts PPO from a given actor and observation normalizer (for example cloned from a
+    /// teacher by [`crate::supervised::fit_mse`]) instead of the random initialization: copies
+    /// the actor's parameters, replaces the normalizer and resets the environment from the
+    /// seed so the current observations are normalized by it. Only before the first
+    /// iteration, and only for an actor of this run's shape.
+    pub fn warm_start(&mut self, actor: &Mlp<f32>, obs_norm: &ObsNormalizer) -> Result<()> {
+        self.before_first_iteration()?;
         if actor.config() != self.model.actor.config() {
             return Err(RlError::config(
                 "warm_start",
@@ -540,15 +546,7 @@ impl<E: VecEnv> Runner<E> {
     /// iterations, one resumed with its own improved (docs/results.md). Only before the first
     /// iteration, for a critic of the same hidden layers and activation.
     pub fn warm_start_critic(&mut self, critic: &Mlp<f32>) -> Result<()> {
-        if self.iteration != 0 {
-            return Err(RlError::config(
-                "warm_start",
-                format!(
-                    "only before the first iteration (this run is at iteration {})",
-                    self.iteration
-                ),
-            ));
-        }
+        self.before_first_iteration()?;
         self.model.critic = prefix_extended(critic, self.model.critic.config(), "the critic")?;
         self.model.critic.broadcast(self.comm.as_ref());
         Ok(())
