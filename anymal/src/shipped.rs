@@ -156,9 +156,8 @@ pub fn start_policy(
         return Ok(None);
     }
     let err = |detail: String| StartPolicyError { field, detail };
-    let path = Path::new(name);
-    let file = if path.extension().is_some_and(|e| e == "safetensors") || path.is_file() {
-        path.to_path_buf()
+    let file = if !names_shipped(name) {
+        Path::new(name).to_path_buf()
     } else {
         let shipped = load(&policies_dir(), name).map_err(|e| err(e.to_string()))?;
         if shipped.config.task != task {
@@ -273,6 +272,13 @@ pub fn resolve_entry(dir: &Path, entry: ManifestEntry) -> Result<Shipped, Shippe
     })
 }
 
+/// Whether a start policy's configured `name` (trimmed, not empty) names a shipped policy
+/// rather than a policy file (a `.safetensors` path or an existing file).
+fn names_shipped(name: &str) -> bool {
+    let path = Path::new(name);
+    !(path.extension().is_some_and(|e| e == "safetensors") || path.is_file())
+}
+
 /// The critic a run starts from beside its start policy (see [`start_policy`]; `field` and
 /// `name` as there): the critic of the shipped policy `name` when its manifest entry has one,
 /// `None` for an empty name, a policy file or a shipped policy without a critic. It must read
@@ -284,8 +290,7 @@ pub fn start_critic(
     obs_dim: usize,
 ) -> Result<Option<(PathBuf, rl::mlp::Mlp<f32>)>, StartPolicyError> {
     let name = name.trim();
-    let path = Path::new(name);
-    if name.is_empty() || path.extension().is_some_and(|e| e == "safetensors") || path.is_file() {
+    if name.is_empty() || !names_shipped(name) {
         return Ok(None);
     }
     let err = |detail: String| StartPolicyError { field, detail };

@@ -454,19 +454,23 @@ type StartPolicy = (
 /// policy; the scan is new) or self-righting's `self_righting.init_policy`. Loaded and checked
 /// once, in [`train`], before the run directory exists.
 fn start_policy(config: &Config, obs_dim: usize) -> Result<Option<StartPolicy>> {
-    let (field, name) = match config.task {
-        TaskKind::LocomotionRough => ("rough.warm_start", &config.rough.warm_start),
-        TaskKind::SelfRighting => (
-            "self_righting.init_policy",
-            &config.self_righting.init_policy,
+    let (field, name, start) = match config.task {
+        TaskKind::LocomotionRough => (
+            "rough.warm_start",
+            &config.rough.warm_start,
+            anymal::rough::warm_start_policy(config)?
+                .map(|(p, policy)| (p, policy, anymal::rough::WARM_START_MIN_VAR)),
         ),
+        TaskKind::SelfRighting => {
+            let (field, name) = (
+                "self_righting.init_policy",
+                &config.self_righting.init_policy,
+            );
+            let start = anymal::shipped::start_policy(config, field, name, config.task, obs_dim)?
+                .map(|(p, policy)| (p, policy, 0.0));
+            (field, name, start)
+        }
         _ => return Ok(None),
-    };
-    let start = match config.task {
-        TaskKind::LocomotionRough => anymal::rough::warm_start_policy(config)?
-            .map(|(p, policy)| (p, policy, anymal::rough::WARM_START_MIN_VAR)),
-        _ => anymal::shipped::start_policy(config, field, name, config.task, obs_dim)?
-            .map(|(p, policy)| (p, policy, 0.0)),
     };
     let Some((path, policy, min_var)) = start else {
         return Ok(None);
