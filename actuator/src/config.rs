@@ -102,6 +102,25 @@ impl ActuatorConfig {
         }
     }
 
+    /// The torque and velocity limits of the drive (the series-elastic drive's output
+    /// limits); `None` for a trained network of `actuator-net train`, which has none.
+    pub fn limits(&self) -> Option<Limits> {
+        match self {
+            Self::Pd { limits, .. } | Self::AnydriveLstm { limits, .. } => Some(*limits),
+            Self::SeriesElastic { drive, .. } => Some(drive.limits),
+            Self::Net { .. } => None,
+        }
+    }
+
+    /// The limits of [`ActuatorConfig::limits`], to change them.
+    pub fn limits_mut(&mut self) -> Option<&mut Limits> {
+        match self {
+            Self::Pd { limits, .. } | Self::AnydriveLstm { limits, .. } => Some(limits),
+            Self::SeriesElastic { drive, .. } => Some(&mut drive.limits),
+            Self::Net { .. } => None,
+        }
+    }
+
     /// The `model` tag of this configuration (`pd`, `series_elastic`, `net`, `anydrive-lstm`).
     pub fn model_name(&self) -> &'static str {
         match self {
@@ -302,5 +321,27 @@ impl Actuator for ActuatorModel {
             Self::Net(a) => a.step(input, torque),
             Self::AnydriveLstm(a) => a.step(input, torque),
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn limits_are_read_and_changed_where_the_drive_has_them() {
+        let gains = PdGains { kp: 80.0, kd: 2.0 };
+        for model in DEFAULT_MODELS {
+            let mut c = ActuatorConfig::named(model, gains).unwrap();
+            assert_eq!(c.limits(), Some(Limits::default()), "{model}");
+            c.limits_mut().unwrap().max_torque = 80.0;
+            assert_eq!(c.limits().unwrap().max_torque, 80.0, "{model}");
+            assert_ne!(c, ActuatorConfig::named(model, gains).unwrap(), "{model}");
+        }
+        let mut net = ActuatorConfig::Net {
+            path: "drive.safetensors".into(),
+        };
+        assert_eq!(net.limits(), None);
+        assert!(net.limits_mut().is_none());
     }
 }

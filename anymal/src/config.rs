@@ -1127,6 +1127,10 @@ impl Default for Config {
     }
 }
 
+/// Joint torque limit of the rough-terrain task's drive (N m): ANYmal C's effort limit in its
+/// URDF (`../shared/models/anymal_c.urdf`, every joint).
+pub const ROUGH_MAX_TORQUE: f64 = 80.0;
+
 impl Config {
     /// The embedded defaults of `task`: the locomotion defaults ([`Config::default`]) with
     /// what the recovery tasks change (episode length, self-collision on, action scale,
@@ -1142,8 +1146,24 @@ impl Config {
                 // legged_gym's rough-terrain recipe on the CPU: the tiled field with its
                 // curriculum, domain randomisation, and the flat task's networks and PPO
                 // settings, the actor starting from the shipped flat-ground policy.
-                c.terrain = TerrainConfig::Field(Default::default());
+                // The field's stairs and blocks stop at 0.14 and 0.15 m (legged_gym's go to
+                // 0.23 and 0.25 m): with a sixth of its samples, the curriculum plateaued near
+                // row 2 of the full field (0.09 m steps, docs/results.md, rough run 10), so the
+                // rows are spent finer, 0.01 m apart, around the 0.10 m of the acceptance.
+                c.terrain = TerrainConfig::Field(crate::terrain::FieldConfig {
+                    step_height: [0.05, 0.14],
+                    obstacle_height: [0.05, 0.15],
+                    ..Default::default()
+                });
                 c.randomization.enabled = true;
+                // ANYmal C's joint torque limit (the URDF's effort, 80 N m, which legged_gym
+                // applies to this same drive network) instead of the 40 N m the other tasks
+                // keep: on 0.10 m stairs the same policy fell in 81 % of the episodes
+                // at 80 N m and 95 % at 40 (docs/results.md, rough runs 11-13). The flat warm start, trained at 40, is admitted
+                // (`shipped::drive_admits`).
+                if let Some(l) = c.actuator.limits_mut() {
+                    l.max_torque = ROUGH_MAX_TORQUE;
+                }
                 c.rough.warm_start = "locomotion".into();
                 // The warm-started actor waits while the fresh critic learns its values (a
                 // random critic's advantages would undo the flat-ground gait first).
@@ -1157,12 +1177,14 @@ impl Config {
                 c.env.episode_s = 20.0;
                 c.env.stagger_episodes = true;
                 c.commands.resample_s = 10.0;
-                // Every robot starts on the easiest row and climbs as it succeeds: started on
-                // rows 0-3, the flat gait fell on most of them and learned to stand first.
-                c.rough.levels.initial_max_level = 0;
-                // 24.6 M steps, about an hour on 2 threads (legged_gym runs 1500 iterations of
-                // 4096 robots: 147 M steps).
-                c.train.max_iterations = 1000;
+                // Robots start on rows 0-4 (0.05-0.09 m steps), as legged_gym starts its on
+                // rows 0-5: a robot moves one row per 20 s episode at most, about 15 episodes
+                // in this training, and from row 0 the mean row rose no faster on this field's
+                // finer rows than on the full field's (docs/results.md, rough run 11).
+                c.rough.levels.initial_max_level = 4;
+                // 30.7 M steps, 50 minutes on 2 threads (docs/results.md, rough run 13;
+                // legged_gym runs 1500 iterations of 4096 robots: 147 M steps).
+                c.train.max_iterations = 1250;
             }
             TaskKind::BehaviorSelector => {
                 // Episodes long enough to right, stand and walk on (recovery is judged at 5 s),

@@ -9,6 +9,7 @@
 //! this crate's source directory at build time), else `./policies`.
 
 use crate::config::{Config, ConfigError, TaskKind};
+use actuator::ActuatorConfig;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -167,7 +168,7 @@ pub fn start_policy(
                 task.name()
             )));
         }
-        if shipped.config.actuator != config.actuator {
+        if !drive_admits(&shipped.config.actuator, &config.actuator) {
             return Err(err(format!(
                 "the shipped policy `{name}` was trained with the {} drive, this run uses {} (or other drive parameters)",
                 shipped.config.actuator.model_name(),
@@ -188,6 +189,24 @@ pub fn start_policy(
         )));
     }
     Ok(Some((file, policy)))
+}
+
+/// Whether a policy trained with the drive `trained` may start a run driven by `run`: the
+/// same model and parameters, except that the run's torque limit may be higher. The limit
+/// only clamps the drive's torque, so wherever the policy's torques stayed under its own
+/// limit the stronger drive moves the joints exactly as the one it was trained with (the
+/// rough-terrain task takes ANYmal C's 80 N m, its flat warm start was trained at 40).
+pub fn drive_admits(trained: &ActuatorConfig, run: &ActuatorConfig) -> bool {
+    match (trained.limits(), run.limits()) {
+        (Some(t), Some(r)) if r.max_torque >= t.max_torque => {
+            let mut widened = trained.clone();
+            if let Some(l) = widened.limits_mut() {
+                l.max_torque = r.max_torque;
+            }
+            widened == *run
+        }
+        _ => trained == run,
+    }
 }
 
 /// The directory of the shipped policies (see the module documentation).

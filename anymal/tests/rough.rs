@@ -333,3 +333,35 @@ fn the_warm_start_is_the_shipped_locomotion_policy_and_bad_ones_are_refused() {
         );
     }
 }
+
+/// The rough task drives ANYmal C's 80 N m torque limit and still starts from the flat policy
+/// trained at 40 N m (`shipped::drive_admits`: only a higher limit is admitted); a lower limit
+/// or another drive model is refused, naming `rough.warm_start`.
+#[test]
+fn the_warm_start_admits_a_higher_torque_limit_only() {
+    let c = Config::for_task(TaskKind::LocomotionRough);
+    let flat = Config::for_task(TaskKind::Locomotion);
+    let (run, trained) = (
+        c.actuator.limits().unwrap(),
+        flat.actuator.limits().unwrap(),
+    );
+    assert_eq!(run.max_torque, anymal::config::ROUGH_MAX_TORQUE);
+    assert!(run.max_torque > trained.max_torque);
+    assert!(anymal::shipped::drive_admits(&flat.actuator, &c.actuator));
+    assert!(!anymal::shipped::drive_admits(&c.actuator, &flat.actuator));
+    assert!(anymal::rough::warm_start_policy(&c).unwrap().is_some());
+    let mut lower = c.clone();
+    lower.actuator.limits_mut().unwrap().max_torque = trained.max_torque - 1.0;
+    let mut other = c.clone();
+    other.actuator =
+        actuator::ActuatorConfig::named("pd", actuator::PdGains { kp: 80.0, kd: 2.0 }).unwrap();
+    for bad in [lower, other] {
+        let e = anymal::rough::warm_start_policy(&bad)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.starts_with("rough.warm_start") && e.contains("drive"),
+            "{e}"
+        );
+    }
+}
