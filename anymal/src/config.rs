@@ -1158,9 +1158,9 @@ impl Config {
                 c.randomization.enabled = true;
                 // ANYmal C's joint torque limit (the URDF's effort, 80 N m, which legged_gym
                 // applies to this same drive network) instead of the 40 N m the other tasks
-                // keep: on 0.10 m stairs the same policy fell in 81 % of the episodes
-                // at 80 N m and 95 % at 40 (docs/results.md, rough runs 11-13). The flat warm start, trained at 40, is admitted
-                // (`shipped::drive_admits`).
+                // keep: on 0.10 m stairs the same policy fell in 81 % of the episodes at
+                // 80 N m and 95 % at 40 (docs/results.md, rough runs 11-13). The flat warm
+                // start, trained at 40, is admitted (`shipped::drive_admits`).
                 if let Some(l) = c.actuator.limits_mut() {
                     l.max_torque = ROUGH_MAX_TORQUE;
                 }

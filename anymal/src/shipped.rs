@@ -169,11 +169,25 @@ pub fn start_policy(
             )));
         }
         if !drive_admits(&shipped.config.actuator, &config.actuator) {
-            return Err(err(format!(
-                "the shipped policy `{name}` was trained with the {} drive, this run uses {} (or other drive parameters)",
-                shipped.config.actuator.model_name(),
-                config.actuator.model_name()
-            )));
+            let (trained, run) = (&shipped.config.actuator, &config.actuator);
+            let torque = |c: &ActuatorConfig| {
+                c.limits()
+                    .map_or("none".to_string(), |l| format!("{} N m", l.max_torque))
+            };
+            return Err(err(if trained.model_name() == run.model_name() {
+                format!(
+                    "the shipped policy `{name}` was trained with other parameters of the {} drive (a run may raise its torque limit, {} when trained, {} in this run, and change nothing else)",
+                    run.model_name(),
+                    torque(trained),
+                    torque(run)
+                )
+            } else {
+                format!(
+                    "the shipped policy `{name}` was trained with the {} drive, this run uses {}",
+                    trained.model_name(),
+                    run.model_name()
+                )
+            }));
         }
         shipped.policy_file
     };
@@ -197,16 +211,15 @@ pub fn start_policy(
 /// limit the stronger drive moves the joints exactly as the one it was trained with (the
 /// rough-terrain task takes ANYmal C's 80 N m, its flat warm start was trained at 40).
 pub fn drive_admits(trained: &ActuatorConfig, run: &ActuatorConfig) -> bool {
-    match (trained.limits(), run.limits()) {
-        (Some(t), Some(r)) if r.max_torque >= t.max_torque => {
-            let mut widened = trained.clone();
-            if let Some(l) = widened.limits_mut() {
-                l.max_torque = r.max_torque;
-            }
-            widened == *run
+    // The run's drive with its torque limit lowered to the trained one must be the trained
+    // drive itself.
+    let mut narrowed = run.clone();
+    if let (Some(l), Some(t)) = (narrowed.limits_mut(), trained.limits()) {
+        if l.max_torque >= t.max_torque {
+            l.max_torque = t.max_torque;
         }
-        _ => trained == run,
     }
+    narrowed == *trained
 }
 
 /// The directory of the shipped policies (see the module documentation).
